@@ -1,0 +1,1 @@
+"""Scenario configuration files (one TOML per scenario), shipped as package data."""

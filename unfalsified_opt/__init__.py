@@ -1,0 +1,42 @@
+"""unfalsified_opt: data-driven unfalsified (safe) adaptive control over continuum controller sets.
+
+The public names are re-exported here; the modules behind them are an implementation detail.
+"""
+
+from importlib.metadata import PackageNotFoundError, version
+
+from .errors import (
+    EmptySetError,
+    InvalidInputError,
+    PruningError,
+    SolverBackendError,
+    UnknownOptionError,
+    UnknownSolverError,
+)
+from .select import ChebyshevRule, ProjectionRule
+from .sets import DEFAULT_TOL, BoundingBox, HalfspaceSet, Violation
+from .solution import Solution, Status
+from .solvers import available_solvers
+
+try:
+    __version__ = version("unfalsified_opt")
+except PackageNotFoundError:  # running from a source tree that was not installed
+    __version__ = "0+unknown"
+
+__all__ = [
+    "DEFAULT_TOL",
+    "BoundingBox",
+    "ChebyshevRule",
+    "EmptySetError",
+    "HalfspaceSet",
+    "InvalidInputError",
+    "ProjectionRule",
+    "PruningError",
+    "Solution",
+    "SolverBackendError",
+    "Status",
+    "UnknownOptionError",
+    "UnknownSolverError",
+    "Violation",
+    "available_solvers",
+]

@@ -1,0 +1,1 @@
+"""Plant models used by the scenarios."""

@@ -1,0 +1,37 @@
+"""Pieces shared by the selection rules."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ..errors import UnknownSolverError
+from ..solvers import Backend, get_backend
+
+
+def resolve_backend(solver) -> Backend:
+    """A backend from a name, ``None`` (the default) or an instance."""
+    if solver is None or isinstance(solver, str):
+        return get_backend(solver)
+    if hasattr(solver, "solve") and hasattr(solver, "capabilities"):
+        return solver
+    raise UnknownSolverError(f"solver must be a name or a backend instance, got {solver!r}")
+
+
+def qp_backend(backend: Backend) -> Backend:
+    """The backend itself if it solves QPs, else the default QP backend (Clarabel)."""
+    return backend if "qp" in backend.capabilities else get_backend("clarabel")
+
+
+def box_rows(centre, lower, upper, sigma):
+    """Rows [I; −I] u ≤ [(upper − c)/σ; (c − lower)/σ] of the box in coordinates θ = c + σu."""
+    n = centre.shape[0]
+    A = np.vstack([np.eye(n), -np.eye(n)])
+    b = np.concatenate([(upper - centre) / sigma, (centre - lower) / sigma])
+    return A, b
+
+
+def scale_of(slacks: np.ndarray, span: np.ndarray) -> float:
+    """σ for the shifted, scaled coordinates: the size of the working-set slacks."""
+    width = float(np.max(span)) if span.size else 1.0
+    sigma = float(np.max(np.abs(slacks))) if slacks.size else 0.5 * width
+    return max(sigma, 1e-6 * width, 1e-12)

@@ -1,0 +1,143 @@
+"""Constraint generation: solve on a working set of rows, check all rows, add the violated ones.
+
+Every problem here has the form  min ½xᵀPx + qᵀx  s.t.  (fixed rows)  and  (stored rows i ∈ W),
+where the fixed rows (the box) keep each relaxation bounded. Because the relaxation drops rows,
+its optimum is at least as good as the full problem's; so a relaxed solution that satisfies
+every stored row is optimal for the full problem, and an infeasible relaxation proves the full
+problem infeasible. The all-row check is one matrix–vector product over the stored rows.
+
+The fixed rows are clipped to a trust region of ``TRUST`` scaled units around the shift point
+(the prior box is often three or more orders of magnitude larger than the set, and interior-point
+tolerances are relative to the size of the data). A clipped row that is active at the solution
+means the trust region was too small: it is enlarged a hundredfold and the round repeated, so
+the answer is the same as without it.
+
+The loop stops when the check adds no new row: either nothing is violated (converged), or only
+rows already in the working set are, which means the backend's own tolerance is the limit
+(reported as inaccurate rather than looping forever).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..solution import Status
+from ..solvers import Backend, ConvexProblem
+
+INITIAL_SIZE = 32
+MAX_ADD = 16
+MAX_ROUNDS = 100
+TRUST = 1e3
+
+
+@dataclass
+class Outcome:
+    status: Status
+    x: np.ndarray | None
+    working_set: np.ndarray
+    converged: bool
+    n_solves: int = 0
+    setup_time: float = 0.0
+    solve_time: float = 0.0
+    iterations: int = 0
+    objective: float = float("nan")
+
+
+def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
+    """The ``size`` rows of smallest slack, plus a hint (e.g. the last event's working set)."""
+    m = slack.shape[0]
+    if m <= size:
+        chosen = np.arange(m)
+    else:
+        chosen = np.argpartition(slack, size)[:size]
+    if hint is not None:
+        hint = np.asarray(hint, dtype=np.int64)
+        hint = hint[(hint >= 0) & (hint < m)]
+        chosen = np.union1d(chosen, hint)
+    return np.unique(chosen)
+
+
+def solve(
+    backend: Backend,
+    *,
+    q: np.ndarray,
+    P: np.ndarray | None,
+    fixed_A: np.ndarray,
+    fixed_b: np.ndarray,
+    rows_A: Callable[[np.ndarray], np.ndarray],
+    rows_b: Callable[[np.ndarray], np.ndarray],
+    violation: Callable[[np.ndarray], np.ndarray],
+    working_set: np.ndarray,
+    tol: float,
+    max_add: int = MAX_ADD,
+    max_rounds: int = MAX_ROUNDS,
+) -> Outcome:
+    """Run constraint generation; ``violation(x)`` returns the violation of every stored row."""
+    ws = np.asarray(working_set, dtype=np.int64)
+    out = Outcome(Status.SOLVER_ERROR, None, ws, False)
+    trust = TRUST
+    for _ in range(max_rounds):
+        clipped = fixed_b > trust
+        fixed_used = np.minimum(fixed_b, trust)
+        A = np.vstack([fixed_A, rows_A(ws)]) if ws.size else fixed_A
+        b = np.concatenate([fixed_used, rows_b(ws)]) if ws.size else fixed_used
+        raw = backend.solve(ConvexProblem(q=q, A=A, b=b, P=P))
+        out.n_solves += 1
+        out.setup_time += raw.setup_time
+        out.solve_time += raw.solve_time
+        out.iterations += raw.iterations
+        out.status = raw.status
+        out.working_set = ws
+        if not raw.status.has_solution:
+            out.x = None
+            return out
+        out.x = raw.x if P is None else polish_qp(P, q, A, b, raw.x)
+        out.objective = raw.objective
+        if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
+                                      <= 1e-6 * trust):
+            trust *= 100.0
+            continue
+        v = violation(out.x)
+        violated = np.flatnonzero(v > tol)
+        if violated.size == 0:
+            out.converged = True
+            return out
+        fresh = np.setdiff1d(violated, ws, assume_unique=True)
+        if fresh.size == 0:
+            out.status = Status.OPTIMAL_INACCURATE
+            return out
+        if fresh.size > max_add:
+            fresh = fresh[np.argpartition(-v[fresh], max_add)[:max_add]]
+        ws = np.union1d(ws, fresh)
+    out.status = Status.ITERATION_LIMIT
+    return out
+
+
+def polish_qp(P, q, A, b, x):
+    """Refine an interior-point QP solution by solving the KKT system on a guessed active set.
+
+    Interior-point methods stop on a relative objective gap, which in a flat direction leaves
+    the point off by about the square root of the tolerance (1e-4 for 1e-9). A guess of the
+    active set whose KKT point is primal feasible with non-negative multipliers is the exact
+    optimum of the convex QP; if no guess passes, the unpolished point is returned.
+    """
+    n = x.shape[0]
+    slack = b - A @ x
+    feas_tol = 1e-12 * (1.0 + float(np.max(np.abs(b))))
+    for threshold in (1e-3, 1e-5, 1e-7):
+        active = np.flatnonzero(slack <= threshold * (1.0 + np.abs(b)))
+        k = active.size
+        K = np.zeros((n + k, n + k))
+        K[:n, :n] = P
+        K[:n, n:] = A[active].T
+        K[n:, :n] = A[active]
+        rhs = np.concatenate([-q, b[active]])
+        sol, *_ = np.linalg.lstsq(K, rhs, rcond=None)
+        candidate, multipliers = sol[:n], sol[n:]
+        if (np.max(A @ candidate - b) <= feas_tol and np.all(multipliers >= -1e-9)
+                and np.allclose(K @ sol, rhs, rtol=1e-9, atol=1e-12)):
+            return candidate
+    return x

@@ -1,0 +1,67 @@
+"""Least unfalsified level (Theorem 2.4; SPEC §2.3): min γ ≥ 0 s.t. |aᵀθ − b| ≤ γw, hard rows kept.
+
+When the set is empty at the nominal specification this says by how much the specification
+must be relaxed for some controller to survive the data, and which one.
+"""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+
+from .._validate import theta_vector
+from ..solution import Solution, Status
+from . import _working_set as ws
+from ._common import box_rows, resolve_backend, scale_of
+
+
+def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
+    started = time.perf_counter()
+    backend = resolve_backend(solver)
+    rows = S._arrays()
+    n = S.n
+    lower, upper = S.lower, S.upper
+    centre = 0.5 * (lower + upper) if previous is None else theta_vector(previous, n)
+    excess_c = rows.G @ centre - rows.c  # γ needed at the centre is excess / w
+    start_ws = ws.initial_working_set(-excess_c)
+    sigma = scale_of(excess_c[start_ws], upper - lower)
+    box_A, box_b = box_rows(centre, lower, upper, sigma)
+    fixed_A = np.vstack([np.hstack([box_A, np.zeros((2 * n, 1))]),
+                         np.concatenate([np.zeros(n), [-1.0]])[None, :]])
+    fixed_b = np.concatenate([box_b, [0.0]])
+    last = {}
+
+    def violation(x):
+        last["theta"] = centre + sigma * x[:n]
+        last["excess"] = rows.G @ last["theta"] - rows.c
+        return last["excess"] - rows.w * x[n]
+
+    q = np.zeros(n + 1)
+    q[n] = 1.0
+    out = ws.solve(backend, q=q, P=None, fixed_A=fixed_A, fixed_b=fixed_b,
+                   rows_A=lambda idx: np.hstack([rows.G[idx], -rows.w[idx, None] / sigma]),
+                   rows_b=lambda idx: -excess_c[idx] / sigma,
+                   violation=violation, working_set=start_ws, tol=tol)
+    common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
+                  iterations=out.iterations, n_solves=out.n_solves, working_set=out.working_set)
+    if out.x is None:
+        message = ("the hard (non-relaxable) rows and the box are inconsistent"
+                   if out.status == Status.INFEASIBLE else f"{backend.name} returned {out.status}")
+        return Solution(out.status, None, float("nan"), "level", message=message,
+                        total_time=time.perf_counter() - started, **common)
+    theta = last["theta"]
+    level, worst = level_at(theta, last["excess"], rows.w, S.box_violation(theta))
+    certified = worst <= tol
+    status = out.status if certified else Status.OPTIMAL_INACCURATE
+    return Solution(status, theta, level, "level", certified=certified, max_violation=worst,
+                    total_time=time.perf_counter() - started, **common)
+
+
+def level_at(theta, excess, w, box_violation) -> tuple[float, float]:
+    """(smallest γ ≥ 0 at which θ satisfies the relaxable rows, worst hard-row violation)."""
+    relaxable = w > 0
+    level = float(np.max(excess[relaxable] / w[relaxable], initial=0.0))
+    hard = excess[~relaxable]
+    worst = max(float(np.max(hard, initial=0.0)), box_violation, 0.0)
+    return level, worst

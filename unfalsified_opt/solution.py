@@ -1,0 +1,55 @@
+"""The record every selection rule and set query returns."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from enum import StrEnum
+
+import numpy as np
+
+
+class Status(StrEnum):
+    """Shared status vocabulary; every backend maps its native codes onto these."""
+
+    OPTIMAL = "optimal"
+    OPTIMAL_INACCURATE = "optimal_inaccurate"
+    INFEASIBLE = "infeasible"
+    UNBOUNDED = "unbounded"
+    ITERATION_LIMIT = "iteration_limit"
+    SOLVER_ERROR = "solver_error"
+
+    @property
+    def has_solution(self) -> bool:
+        return self in (Status.OPTIMAL, Status.OPTIMAL_INACCURATE)
+
+
+@dataclass(frozen=True)
+class Solution:
+    """Result of a set query or selection rule.
+
+    ``theta`` is never handed out uncertified: ``certified`` is True only when ``theta`` was
+    checked against every stored row and the box, and ``max_violation`` (normalised distance,
+    θ units) is what that check measured. ``figure`` is the figure of merit named by
+    ``figure_name`` (Chebyshev radius, least level, projection distance, ...), recomputed from
+    all rows at the returned point wherever that is possible, not copied from the solver.
+    """
+
+    status: Status
+    theta: np.ndarray | None
+    figure: float
+    figure_name: str
+    solver: str
+    setup_time: float = 0.0
+    solve_time: float = 0.0
+    iterations: int = 0
+    certified: bool = False
+    max_violation: float = float("nan")
+    n_solves: int = 0
+    working_set: np.ndarray | None = field(default=None, repr=False)
+    total_time: float = 0.0
+    message: str = ""
+
+    @property
+    def ok(self) -> bool:
+        """A certified point is available."""
+        return self.status.has_solution and self.certified and self.theta is not None

@@ -1,0 +1,48 @@
+"""Solver backends behind one protocol, found by name in a small registry.
+
+Adding a backend is one file and one entry in ``_REGISTRY``. Availability is detected with
+``importlib.util.find_spec`` so listing backends imports no heavy module.
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+
+from ..errors import UnknownSolverError
+from .base import Backend, ConvexProblem, RawResult
+
+# name -> (module, class, package that must be importable)
+_REGISTRY: dict[str, tuple[str, str, str]] = {
+    "clarabel": ("unfalsified_opt.solvers.clarabel_", "ClarabelBackend", "clarabel"),
+    "highs": ("unfalsified_opt.solvers.highs_", "HighsBackend", "scipy"),
+    "cvxpy": ("unfalsified_opt.solvers.cvxpy_", "CvxpyBackend", "cvxpy"),
+}
+
+DEFAULT_SOLVER = "clarabel"
+
+
+def available_solvers() -> list[str]:
+    """Names of the registered backends whose packages are installed."""
+    return [name for name, (_, _, pkg) in _REGISTRY.items()
+            if importlib.util.find_spec(pkg) is not None]
+
+
+def get_backend(name: str | None = None) -> Backend:
+    """A fresh backend instance by name (``None`` → the default)."""
+    name = DEFAULT_SOLVER if name is None else name
+    if not isinstance(name, str) or name not in _REGISTRY:
+        raise UnknownSolverError(
+            f"unknown solver {name!r}; available: {', '.join(available_solvers())}"
+        )
+    module_name, class_name, package = _REGISTRY[name]
+    if importlib.util.find_spec(package) is None:
+        raise UnknownSolverError(
+            f"solver {name!r} needs the package {package!r}, which is not installed; "
+            f"available: {', '.join(available_solvers())}"
+        )
+    return getattr(importlib.import_module(module_name), class_name)()
+
+
+__all__ = ["Backend", "ConvexProblem", "RawResult", "available_solvers", "get_backend",
+           "DEFAULT_SOLVER"]

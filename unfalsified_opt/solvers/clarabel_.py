@@ -1,0 +1,68 @@
+"""Clarabel called directly on CSC arrays (the default backend)."""
+
+from __future__ import annotations
+
+import time
+
+import numpy as np
+import scipy.sparse as sp
+
+from ..errors import SolverBackendError
+from ..solution import Status
+from .base import ConvexProblem, RawResult
+
+_STATUS = {
+    "Solved": Status.OPTIMAL,
+    "AlmostSolved": Status.OPTIMAL_INACCURATE,
+    "PrimalInfeasible": Status.INFEASIBLE,
+    "AlmostPrimalInfeasible": Status.INFEASIBLE,
+    "DualInfeasible": Status.UNBOUNDED,
+    "AlmostDualInfeasible": Status.UNBOUNDED,
+    "MaxIterations": Status.ITERATION_LIMIT,
+    "MaxTime": Status.ITERATION_LIMIT,
+}
+
+
+class ClarabelBackend:
+    name = "clarabel"
+    capabilities = frozenset({"lp", "qp"})
+
+    def __init__(self, tolerance: float = 1e-9, max_iter: int = 200):
+        import clarabel
+
+        self._clarabel = clarabel
+        self._settings = clarabel.DefaultSettings()
+        self._settings.verbose = False
+        self._settings.max_iter = max_iter
+        self._settings.tol_gap_abs = tolerance
+        self._settings.tol_gap_rel = tolerance
+        self._settings.tol_feas = tolerance
+        self._settings.presolve_enable = False
+
+    def solve(self, problem: ConvexProblem) -> RawResult:
+        started = time.perf_counter()
+        k = problem.n_variables
+        P = sp.csc_matrix((k, k)) if problem.P is None else sp.triu(problem.P, format="csc")
+        A = sp.csc_matrix(problem.A)
+        cones = [self._clarabel.NonnegativeConeT(problem.n_rows)]
+        try:
+            solver = self._clarabel.DefaultSolver(P, problem.q, A, problem.b, cones, self._settings)
+            setup = time.perf_counter() - started
+            raw = solver.solve()
+        except Exception as exc:  # a Rust panic surfaces as a generic exception
+            raise SolverBackendError(
+                f"clarabel failed on a {problem.kind} with {problem.n_rows} rows: {exc}. "
+                "Try solver='highs' (LPs) or solver='cvxpy'."
+            ) from exc
+        status = _STATUS.get(str(raw.status), Status.SOLVER_ERROR)
+        x = np.asarray(raw.x, dtype=float) if status.has_solution else None
+        if x is not None and not np.all(np.isfinite(x)):
+            status, x = Status.SOLVER_ERROR, None
+        return RawResult(
+            status=status,
+            x=x,
+            objective=float(raw.obj_val),
+            iterations=int(raw.iterations),
+            setup_time=setup,
+            solve_time=float(raw.solve_time),
+        )
