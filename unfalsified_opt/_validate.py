@@ -1,4 +1,4 @@
-"""Input checks shared by the sets. Each raises InvalidInputError with a message saying what to fix."""
+"""Input checks shared by the sets; each raises InvalidInputError saying what to fix."""
 
 from __future__ import annotations
 
@@ -18,7 +18,7 @@ def finite_vector(value, name: str, length: int | None = None) -> np.ndarray:
         raise InvalidInputError(f"{name} must be a 1-D array, got shape {arr.shape}")
     if length is not None and arr.shape[0] != length:
         raise InvalidInputError(f"{name} must have length {length}, got {arr.shape[0]}")
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         raise InvalidInputError(f"{name} contains NaN or inf at positions "
                                 f"{np.flatnonzero(~np.isfinite(arr))[:5].tolist()}")
     return arr
@@ -36,7 +36,7 @@ def finite_matrix(value, name: str, n_columns: int) -> np.ndarray:
             f"{name} must have shape (m, {n_columns}) for a {n_columns}-parameter set, "
             f"got {arr.shape}"
         )
-    if not np.all(np.isfinite(arr)):
+    if not np.isfinite(arr).all():
         bad = np.argwhere(~np.isfinite(arr))[:5].tolist()
         raise InvalidInputError(f"{name} contains NaN or inf at (row, column) {bad}")
     return arr
@@ -48,6 +48,8 @@ def per_row(value, name: str, m: int, default: float | None = None) -> np.ndarra
         if default is None:
             raise InvalidInputError(f"{name} is required")
         return np.full(m, default)
+    if isinstance(value, float | int) and np.isfinite(value):
+        return np.full(m, float(value))
     arr = finite_vector(value, name)
     if arr.shape[0] == 1 and m != 1:
         return np.full(m, arr[0])

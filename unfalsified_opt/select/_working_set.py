@@ -44,6 +44,10 @@ class Outcome:
     solve_time: float = 0.0
     iterations: int = 0
     objective: float = float("nan")
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    duals: np.ndarray | None = None
+    """The last subproblem's rows (fixed rows first) and multipliers, for post-analysis."""
 
 
 def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
@@ -96,6 +100,7 @@ def solve(
             return out
         out.x = raw.x if P is None else polish_qp(P, q, A, b, raw.x)
         out.objective = raw.objective
+        out.A, out.b, out.duals = A, b, raw.duals
         if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
                                       <= 1e-6 * trust):
             trust *= 100.0
@@ -141,3 +146,23 @@ def polish_qp(P, q, A, b, x):
                 and np.allclose(K @ sol, rhs, rtol=1e-9, atol=1e-12)):
             return candidate
     return x
+
+
+def unique_lp_solution(out: Outcome) -> bool:
+    """Whether the LP optimum ``out.x`` is provably unique.
+
+    By complementary slackness every optimal point satisfies with equality each row whose
+    multiplier is positive; if those rows have full column rank they pin the point down.
+    Multipliers below 1e-6 of the largest are treated as zero (interior-point duals of inactive
+    rows are small but not exactly zero), and the pinned point must reproduce ``out.x``.
+    """
+    if out.duals is None or out.x is None or out.A is None:
+        return False
+    z = out.duals
+    strong = z > 1e-6 * max(float(np.max(z, initial=0.0)), 1e-300)
+    A_act, b_act = out.A[strong], out.b[strong]
+    k = out.x.shape[0]
+    if A_act.shape[0] < k or np.linalg.matrix_rank(A_act, tol=1e-9) < k:
+        return False
+    pinned, *_ = np.linalg.lstsq(A_act, b_act, rcond=None)
+    return bool(np.allclose(pinned, out.x, rtol=1e-6, atol=1e-8))

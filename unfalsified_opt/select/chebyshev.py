@@ -2,8 +2,10 @@
 
 Stage 1 (LP): max δ s.t. ĝᵢᵀθ + κᵢδ ≤ ĥᵢ for the stored rows and the box, δ free. δ* < 0 proves
 the set empty. Stage 2 (QP, tie-break): min ‖θ − θ_prev‖² s.t. every row keeps slack
-(1 − ρ)δ*: among the (near-)optimal centres, the one closest to the controller in the loop, so
-equally good centres do not make the controller jump. Both stages run by constraint generation
+β·δ*: among the points at least β as deep as the centre, the one closest to the controller in the
+loop. With β = 1 − 10⁻³ (the default) this breaks ties between equally good centres so the
+controller does not jump; a smaller β gives a "deep projection" between the Chebyshev centre
+(β → 1) and the plain projection (β → 0). Both stages run by constraint generation
 in shifted, scaled coordinates θ = θ_c + σu (θ_c the previous point, σ the size of the slacks
 there), which keeps the small problems well conditioned. The returned radius is recomputed from
 all rows at the returned point.
@@ -21,15 +23,18 @@ from ..solution import Solution, Status
 from . import _working_set as ws
 from ._common import box_rows, qp_backend, resolve_backend, scale_of
 
-TIE_BREAK_FRACTION = 1e-3
-"""ρ: the tie-broken centre keeps at least (1 − ρ) of the maximal radius."""
+TIE_BREAK_DEPTH = 1.0 - 1e-3
+"""β: the tie-broken centre keeps at least this fraction of the maximal radius."""
 
 
 def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_break=True,
-                     strategy="working_set", tol=1e-8) -> Solution:
+                     depth_fraction=TIE_BREAK_DEPTH, strategy="working_set",
+                     tol=1e-8) -> Solution:
     started = time.perf_counter()
     if strategy not in ("working_set", "full"):
         raise InvalidInputError(f"unknown strategy {strategy!r}; use 'working_set' or 'full'")
+    if not 0.0 <= depth_fraction <= 1.0:
+        raise InvalidInputError(f"depth_fraction must lie in [0, 1], got {depth_fraction}")
     backend = resolve_backend(solver)
     rows = S._arrays()
     n, m = S.n, rows.G.shape[0]
@@ -74,9 +79,11 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     final_ws = out1.working_set
     status = out1.status
 
-    if tie_break and delta_star > tol and strategy == "working_set":
+    # A provably unique stage-1 optimum has no ties to break: the stage-2 QP would return it.
+    if (tie_break and delta_star > tol
+            and not (depth_fraction == TIE_BREAK_DEPTH and ws.unique_lp_solution(out1))):
         qp = qp_backend(backend)
-        delta2 = (1.0 - TIE_BREAK_FRACTION) * delta_star
+        delta2 = depth_fraction * delta_star
         box2_A, box2_b = box_rows(centre, lower + delta2, upper - delta2, sigma)
         last2 = {}
 

@@ -15,6 +15,10 @@ from ..solution import Solution, Status
 from . import _working_set as ws
 from ._common import box_rows, resolve_backend, scale_of
 
+HARD_MARGIN = 1e-7
+"""Distance by which the hard rows and the box are tightened in the LP, so that its vertex
+solution passes certification despite solver round-off."""
+
 
 def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
     started = time.perf_counter()
@@ -26,7 +30,12 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
     excess_c = rows.G @ centre - rows.c  # γ needed at the centre is excess / w
     start_ws = ws.initial_working_set(-excess_c)
     sigma = scale_of(excess_c[start_ws], upper - lower)
-    box_A, box_b = box_rows(centre, lower, upper, sigma)
+    # γ = γ_s·g with γ_s the level the centre needs, so that every variable is O(1).
+    relaxable = rows.w > 0
+    gamma_s = max(1.0, float(np.max(excess_c[relaxable] / rows.w[relaxable], initial=0.0)))
+    margin = min(HARD_MARGIN, 0.25 * float(np.min(upper - lower)))
+    hard_margin = np.where(relaxable, 0.0, margin * rows.kappa)
+    box_A, box_b = box_rows(centre, lower + margin, upper - margin, sigma)
     fixed_A = np.vstack([np.hstack([box_A, np.zeros((2 * n, 1))]),
                          np.concatenate([np.zeros(n), [-1.0]])[None, :]])
     fixed_b = np.concatenate([box_b, [0.0]])
@@ -35,13 +44,14 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
     def violation(x):
         last["theta"] = centre + sigma * x[:n]
         last["excess"] = rows.G @ last["theta"] - rows.c
-        return last["excess"] - rows.w * x[n]
+        return last["excess"] - rows.w * (gamma_s * x[n])
 
     q = np.zeros(n + 1)
     q[n] = 1.0
     out = ws.solve(backend, q=q, P=None, fixed_A=fixed_A, fixed_b=fixed_b,
-                   rows_A=lambda idx: np.hstack([rows.G[idx], -rows.w[idx, None] / sigma]),
-                   rows_b=lambda idx: -excess_c[idx] / sigma,
+                   rows_A=lambda idx: np.hstack([rows.G[idx],
+                                                 -(gamma_s / sigma) * rows.w[idx, None]]),
+                   rows_b=lambda idx: -(excess_c[idx] + hard_margin[idx]) / sigma,
                    violation=violation, working_set=start_ws, tol=tol)
     common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
                   iterations=out.iterations, n_solves=out.n_solves, working_set=out.working_set)

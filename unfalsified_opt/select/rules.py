@@ -32,6 +32,22 @@ class ChebyshevRule:
 
 
 @dataclass(frozen=True)
+class DeepProjectionRule:
+    """The point nearest the falsified controller among those at least ``depth`` (a fraction)
+    as deep as the Chebyshev centre: between the centre (depth → 1) and the projection
+    (depth → 0). It moves the controller as little as possible while keeping it well inside
+    the set, so that the next datum does not falsify it at once."""
+
+    solver: str | None = None
+    depth: float = 0.5
+    name: str = "deep_projection"
+
+    def select(self, S, previous, hint) -> Solution:
+        return S.chebyshev_center(self.solver, previous=previous, working_set=hint,
+                                  tie_break=True, depth_fraction=self.depth)
+
+
+@dataclass(frozen=True)
 class ProjectionRule:
     """The point of the set nearest the falsified controller (minimal change)."""
 
@@ -43,12 +59,14 @@ class ProjectionRule:
         return S.project(previous, self.solver, margin=self.margin)
 
 
-RULES = {"chebyshev": ChebyshevRule, "projection": ProjectionRule}
+RULES = {"chebyshev": ChebyshevRule, "deep_projection": DeepProjectionRule,
+         "projection": ProjectionRule}
 
 
-def make_rule(name: str, solver: str | None = None) -> SelectionRule:
+def make_rule(name: str, solver: str | None = None, **options) -> SelectionRule:
+    """A rule by name; ``options`` are its fields (e.g. ``depth`` for deep_projection)."""
     from ..errors import InvalidInputError
 
     if name not in RULES:
         raise InvalidInputError(f"unknown selection rule {name!r}; choose from {sorted(RULES)}")
-    return RULES[name](solver=solver)
+    return RULES[name](solver=solver, **options)

@@ -106,10 +106,15 @@ class HalfspaceSet:
     @classmethod
     def box(cls, lower, upper, *, capacity: int = 1024) -> HalfspaceSet:
         """The prior Θ₀ = [lower, upper] (each a vector, or scalars broadcast by ``upper``)."""
-        lower_arr = np.asarray(lower, dtype=float)
-        upper_arr = np.asarray(upper, dtype=float)
-        lower_arr, upper_arr = np.broadcast_arrays(np.atleast_1d(lower_arr),
-                                                   np.atleast_1d(upper_arr))
+        try:
+            lower_arr = np.asarray(lower, dtype=float)
+            upper_arr = np.asarray(upper, dtype=float)
+            lower_arr, upper_arr = np.broadcast_arrays(np.atleast_1d(lower_arr),
+                                                       np.atleast_1d(upper_arr))
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(
+                f"box lower and upper must be numeric vectors of one length (or scalars): {exc}"
+            ) from exc
         return cls(lower_arr.copy(), upper_arr.copy(), capacity=capacity)
 
     def _allocate(self, capacity: int) -> None:
@@ -191,26 +196,43 @@ class HalfspaceSet:
         return self._append(G, h, np.zeros(m), self._stamps(t, m), self._tags(tag, m), prior)
 
     def add_slabs(self, A, b, width, t=None, *, tag=None) -> slice:
-        """Append slabs |Aθ − b| ≤ width as two rows each (relaxable by ``set_level``)."""
+        """Append slabs |Aθ − b| ≤ width as two rows each (relaxable by ``set_level``).
+
+        This is the per-sample hot path (the robot arm calls it every millisecond), so it
+        validates with a few vectorised checks and writes straight into the storage arrays.
+        """
         A = finite_matrix(A, "A", self._n)
         m = A.shape[0]
         b = per_row(b, "b", m)
         width = per_row(width, "width", m)
-        if np.any(width < 0):
+        if (width < 0).any():
             raise InvalidInputError(
                 f"width must be non-negative, got {width[width < 0][:3].tolist()} at rows "
                 f"{np.flatnonzero(width < 0)[:3].tolist()}"
             )
         t_rows = self._stamps(t, m)
         tags = self._tags(tag, m)
-        G = np.empty((2 * m, self._n))
-        G[0::2] = A
-        G[1::2] = -A
-        c = np.empty(2 * m)
-        c[0::2] = b
-        c[1::2] = -b
-        w = np.repeat(width, 2)
-        return self._append(G, c, w, np.repeat(t_rows, 2), np.repeat(tags, 2), False)
+        norm = np.sqrt(np.einsum("ij,ij->i", A, A))
+        safe = np.where(norm > 0, norm, 1.0)
+        self._reserve(2 * m)
+        start, stop = self._m, self._m + 2 * m
+        up, down = slice(start, stop, 2), slice(start + 1, stop, 2)
+        A_hat = A / safe[:, None]
+        self._G[up] = A_hat
+        self._G[down] = -A_hat
+        b_hat, w_hat = b / safe, width / safe
+        self._c[up] = b_hat
+        self._c[down] = -b_hat
+        self._w[up] = w_hat
+        self._w[down] = w_hat
+        self._h[up] = b_hat + self._level * w_hat
+        self._h[down] = self._level * w_hat - b_hat
+        for arr, value in ((self._norm, safe), (self._kappa, norm > 0), (self._t, t_rows),
+                           (self._tag, tags)):
+            arr[up] = value
+            arr[down] = value
+        self._m = stop
+        return slice(start, stop)
 
     def _stamps(self, t, m: int) -> np.ndarray:
         if t is None:
@@ -220,8 +242,10 @@ class HalfspaceSet:
     def _tags(self, tag, m: int) -> np.ndarray:
         if tag is None:
             return np.full(m, -1, dtype=np.int64)
+        if isinstance(tag, np.ndarray) and tag.dtype.kind in "iu" and tag.shape == (m,):
+            return tag
         arr = per_row(tag, "tag", m)
-        if np.any(arr != np.round(arr)):
+        if (arr != np.round(arr)).any():
             raise InvalidInputError("tag must hold integers")
         return arr.astype(np.int64)
 
@@ -230,7 +254,6 @@ class HalfspaceSet:
         if prior and self._m > self._n_prior:
             raise InvalidInputError("prior rows must be added before any data row")
         norm = np.sqrt(np.einsum("ij,ij->i", G, G))
-        kappa = (norm > 0).astype(float)
         safe = np.where(norm > 0, norm, 1.0)
         self._reserve(m)
         start, stop = self._m, self._m + m
@@ -239,7 +262,7 @@ class HalfspaceSet:
         self._w[start:stop] = w / safe
         self._h[start:stop] = self._c[start:stop] + self._level * self._w[start:stop]
         self._norm[start:stop] = safe
-        self._kappa[start:stop] = kappa
+        self._kappa[start:stop] = norm > 0
         self._t[start:stop] = t
         self._tag[start:stop] = tag
         self._m = stop
@@ -328,6 +351,12 @@ class HalfspaceSet:
         records.sort(key=lambda r: -r.distance)
         return records
 
+    def describe_row(self, i: int) -> tuple[float, int, float]:
+        """(time stamp, tag, ‖g‖) of stored row i: what a violation of it means in data terms."""
+        if not 0 <= i < self._m:
+            raise InvalidInputError(f"row {i} out of range 0..{self._m - 1}")
+        return float(self._t[i]), int(self._tag[i]), float(self._norm[i])
+
     def rows(self) -> Rows:
         m = self._m
         return Rows(self._G[:m].copy(), self._c[:m].copy(), self._w[:m].copy(),
@@ -356,19 +385,22 @@ class HalfspaceSet:
 
     # ------------------------------------------------------------------ solver-backed queries
     def chebyshev_center(self, solver: str | None = None, *, previous=None, working_set=None,
-                         tie_break: bool = True, strategy: str = "working_set",
-                         tol: float = DEFAULT_TOL) -> Solution:
+                         tie_break: bool = True, depth_fraction: float = 1.0 - 1e-3,
+                         strategy: str = "working_set", tol: float = DEFAULT_TOL) -> Solution:
         """Centre and radius of the largest ball in the set (SPEC §2.3, corrected eq. 3.122).
 
         ``previous`` is the point toward which ties between equally good centres are broken
         (the controller in the loop); ``working_set`` an optional hint of row indices (the
-        ``working_set`` of the last Solution). Status ``infeasible`` means the set is empty;
-        ``figure`` is then a negative upper bound on the (signed) radius.
+        ``working_set`` of the last Solution). With ``tie_break`` the point returned is the one
+        nearest ``previous`` among those at least ``depth_fraction`` as deep as the centre.
+        Status ``infeasible`` means the set is empty; ``figure`` is then a negative upper bound
+        on the (signed) radius.
         """
         from ..select.chebyshev import chebyshev_center
 
         return chebyshev_center(self, solver=solver, previous=previous, working_set=working_set,
-                                tie_break=tie_break, strategy=strategy, tol=tol)
+                                tie_break=tie_break, depth_fraction=depth_fraction,
+                                strategy=strategy, tol=tol)
 
     def is_empty(self, solver: str | None = None, tol: float = DEFAULT_TOL) -> bool:
         """True when no point satisfies every row within ``tol`` (certified by an LP bound)."""
@@ -462,12 +494,20 @@ class HalfspaceSet:
     @classmethod
     def load(cls, path) -> HalfspaceSet:
         try:
-            with np.load(Path(path), allow_pickle=False) as data:
+            loaded = np.load(Path(path), allow_pickle=False)
+        except (OSError, ValueError) as exc:
+            raise InvalidInputError(f"{path}: not a saved HalfspaceSet ({exc})") from exc
+        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
+            raise InvalidInputError(f"{path}: not a saved HalfspaceSet (not an .npz archive)")
+        try:
+            with loaded as data:
                 header = json.loads(str(data["header"]))
                 arrays = {k: data[k] for k in ("lower", "upper", "G", "c", "w", "norm", "t",
                                                "tag")}
         except (OSError, KeyError, ValueError) as exc:
             raise InvalidInputError(f"{path}: not a saved HalfspaceSet ({exc})") from exc
+        if not isinstance(header, dict):
+            raise InvalidInputError(f"{path}: not a saved HalfspaceSet (header is not a mapping)")
         if header.get("format") != _FORMAT or header.get("version") != _FORMAT_VERSION:
             raise InvalidInputError(f"{path}: unsupported format {header.get('format')!r} "
                                     f"version {header.get('version')!r}")

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 import time
 
 import numpy as np
@@ -42,8 +43,8 @@ class ClarabelBackend:
     def solve(self, problem: ConvexProblem) -> RawResult:
         started = time.perf_counter()
         k = problem.n_variables
-        P = sp.csc_matrix((k, k)) if problem.P is None else sp.triu(problem.P, format="csc")
-        A = sp.csc_matrix(problem.A)
+        P = _zero_csc(k) if problem.P is None else dense_to_csc(np.triu(problem.P))
+        A = dense_to_csc(problem.A)
         cones = [self._clarabel.NonnegativeConeT(problem.n_rows)]
         try:
             solver = self._clarabel.DefaultSolver(P, problem.q, A, problem.b, cones, self._settings)
@@ -65,4 +66,21 @@ class ClarabelBackend:
             iterations=int(raw.iterations),
             setup_time=setup,
             solve_time=float(raw.solve_time),
+            duals=np.asarray(raw.z, dtype=float) if x is not None else None,
         )
+
+
+@functools.lru_cache(maxsize=64)
+def _zero_csc(k: int) -> sp.csc_matrix:
+    """The empty P of an LP; read-only, so it is shared between calls."""
+    return sp.csc_matrix((k, k))
+
+
+def dense_to_csc(M: np.ndarray) -> sp.csc_matrix:
+    """CSC of a small dense matrix, built directly (scipy's generic conversion costs more than
+    the solve of a working-set problem)."""
+    nonzero = M.T != 0
+    cols, rows = np.nonzero(nonzero)
+    indptr = np.zeros(M.shape[1] + 1, dtype=np.int64)
+    np.cumsum(np.bincount(cols, minlength=M.shape[1]), out=indptr[1:])
+    return sp.csc_matrix((M.T[nonzero], rows, indptr), shape=M.shape)

@@ -1,0 +1,73 @@
+"""Command line: ``unfalsified-opt list | run NAME|FILE.toml [options]``."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .errors import InvalidInputError, UnknownOptionError, UnknownSolverError
+
+
+def _parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="unfalsified-opt",
+        description="Data-driven unfalsified adaptive control over continuum controller sets.")
+    sub = parser.add_subparsers(dest="command", required=True)
+    sub.add_parser("list", help="list the scenarios and solvers available")
+    run = sub.add_parser("run", help="run a scenario (a name from `list`, or a TOML file)")
+    run.add_argument("scenario", help="scenario name (e.g. robot-arm) or path to a .toml file")
+    run.add_argument("--out", type=Path, default=None,
+                     help="output folder (default: runs/<scenario>)")
+    run.add_argument("--set", dest="overrides", action="append", default=[],
+                     metavar="KEY=VALUE", help="override a configuration value, e.g. "
+                     "--set unfalsified.selection=chebyshev (repeatable)")
+    run.add_argument("--solver", default=None, help="solver backend for the selection rules")
+    run.add_argument("--seed", type=int, default=None, help="seed for random elements")
+    run.add_argument("--no-plot", action="store_true", help="do not write figures")
+    run.add_argument("--quiet", action="store_true", help="no table, no progress bar")
+    return parser
+
+
+def _list() -> int:
+    from .config import load_config, scenario_names
+    from .scenarios import RUNNERS
+    from .solvers import available_solvers
+
+    print("scenarios:")
+    for name in scenario_names():
+        scenario_id = load_config(name)["scenario"]
+        state = "" if scenario_id in RUNNERS else "  (configuration only; no runner yet)"
+        print(f"  {name}{state}")
+    print("solvers: " + ", ".join(available_solvers()))
+    return 0
+
+
+def _run(args) -> int:
+    from .config import apply_overrides, load_config
+    from .scenarios import runner
+    from .solvers import get_backend
+
+    if args.solver is not None:
+        get_backend(args.solver)  # fail fast on an unknown name
+    config = apply_overrides(load_config(args.scenario), args.overrides)
+    scenario_id = config["scenario"]
+    out = args.out if args.out is not None else Path("runs") / scenario_id
+    runner(scenario_id)(config, out, solver=args.solver, seed=args.seed, plot=not args.no_plot,
+                        quiet=args.quiet)
+    return 0
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "list":
+            return _list()
+        return _run(args)
+    except (InvalidInputError, UnknownOptionError, UnknownSolverError) as exc:
+        print(f"unfalsified-opt: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,89 @@
+"""Scenario configuration: TOML files with every number of a scenario, and ``--set`` overrides."""
+
+from __future__ import annotations
+
+import copy
+import difflib
+import importlib.resources
+import tomllib
+from pathlib import Path
+
+from .errors import InvalidInputError, UnknownOptionError
+
+
+def scenario_names() -> list[str]:
+    files = importlib.resources.files("unfalsified_opt.scenario_configs")
+    return sorted(p.name[:-5] for p in files.iterdir() if p.name.endswith(".toml"))
+
+
+def load_config(name_or_path: str) -> dict:
+    """A scenario by name (``robot-arm``) or a path to a TOML file."""
+    path = Path(name_or_path)
+    if path.suffix == ".toml":
+        if not path.is_file():
+            raise InvalidInputError(f"no such scenario file: {path}")
+        text = path.read_text(encoding="utf-8")
+    else:
+        resource = importlib.resources.files("unfalsified_opt.scenario_configs") / (
+            f"{name_or_path}.toml")
+        if not resource.is_file():
+            raise InvalidInputError(
+                f"unknown scenario {name_or_path!r}; available: {', '.join(scenario_names())}")
+        text = resource.read_text(encoding="utf-8")
+    try:
+        config = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise InvalidInputError(f"{name_or_path}: invalid TOML: {exc}") from exc
+    if "scenario" not in config:
+        raise InvalidInputError(f"{name_or_path}: missing the top-level 'scenario' key")
+    return config
+
+
+def _keys(config: dict, prefix: str = "") -> list[str]:
+    out = []
+    for key, value in config.items():
+        full = f"{prefix}{key}"
+        out.extend(_keys(value, full + ".") if isinstance(value, dict) else [full])
+    return out
+
+
+def _coerce(key: str, text: str, current):
+    """Parse ``text`` as a TOML value and check it has the type of the current value."""
+    try:
+        value = tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = text  # a bare word is a string (e.g. --set unfalsified.prior=inertia)
+    if isinstance(current, bool) != isinstance(value, bool):
+        raise InvalidInputError(f"--set {key}: expected a boolean, got {text!r}")
+    if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
+        value = float(value)
+    if isinstance(current, list) and isinstance(value, list):
+        if current and all(isinstance(c, float) for c in current):
+            value = [float(v) if isinstance(v, int) and not isinstance(v, bool) else v
+                     for v in value]
+        return value
+    if type(value) is not type(current):
+        raise InvalidInputError(
+            f"--set {key}: expected {type(current).__name__} like {current!r}, got {text!r}")
+    return value
+
+
+def apply_overrides(config: dict, overrides: list[str]) -> dict:
+    """A copy of ``config`` with each ``section.key=value`` applied; unknown keys are errors."""
+    config = copy.deepcopy(config)
+    known = _keys(config)
+    for item in overrides:
+        if "=" not in item:
+            raise InvalidInputError(f"--set expects key=value, got {item!r}")
+        key, text = item.split("=", 1)
+        key = key.strip()
+        if key not in known:
+            close = difflib.get_close_matches(key, known, n=3)
+            hint = f"; did you mean {', '.join(close)}?" if close else ""
+            raise UnknownOptionError(f"unknown option {key!r}{hint}")
+        *sections, leaf = key.split(".")
+        node = config
+        for section in sections:
+            node = node[section]
+        node[leaf] = _coerce(key, text.strip(), node[leaf])
+    return config

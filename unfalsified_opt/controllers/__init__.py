@@ -1,0 +1,1 @@
+"""Controller families: laws u = K_θ(r, y), each with θ passed in explicitly."""

@@ -1,0 +1,236 @@
+"""The falsify-and-select loop (the supervisor), called once per sample.
+
+Per sample: the new constraints are appended to the set and the controller that is in the loop
+(or waiting to enter it) is checked against the new rows only — O(n × new rows), no solver.
+When the data falsify it, the configured selection rule picks a new, certified θ, which enters
+the loop after the computation delay. An empty set is a result, handled by a logged policy:
+
+- ``reset``: discard the data except the latest sample and select again;
+- ``relax``: raise the specification level to the least unfalsified level γ* (×(1 + margin))
+  and select at that level (adaptive truncated-space unfalsified control, Theorem 2.4);
+- ``window``: forget the data older than ``window`` seconds, return to the nominal level and
+  select again; if the recent data alone empty the set, relax to their least level. A relaxed
+  level is temporary: ``window`` seconds later the old data are forgotten and the nominal level
+  is restored (re-checking θ against the remaining rows), so one transient, such as the
+  actuator catching up at start-up, does not set the level for the rest of the interval
+  (forgetting with resets on emptiness, SPEC §2.4; the least level over the recent data,
+  Theorem 2.4);
+- ``keep``: keep the last controller and suspend falsification until the next data reset;
+- ``raise``: raise :class:`EmptySetError`.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .errors import EmptySetError, InvalidInputError
+from .select.rules import ChebyshevRule, SelectionRule
+from .sets.halfspace import HalfspaceSet
+from .solution import Solution, Status
+
+EMPTY_POLICIES = ("reset", "relax", "window", "keep", "raise")
+
+EVENT_FIELDS = ("t", "kind", "n_constraints", "figure", "solver", "status", "solve_time_s",
+                "n_solves", "level", "violation", "tag")
+"""Columns of events.csv before the θ columns (theta_1 … theta_n)."""
+
+
+@dataclass(frozen=True)
+class SupervisorConfig:
+    rule: SelectionRule = field(default_factory=ChebyshevRule)
+    empty_policy: str = "relax"
+    delay: float = 0.0
+    relax_margin: float = 0.1
+    relax_selection: str = "rule"
+    window: float = 0.05
+    falsify_tol: float = 0.0
+
+    def __post_init__(self):
+        if self.empty_policy not in EMPTY_POLICIES:
+            raise InvalidInputError(
+                f"unknown empty_policy {self.empty_policy!r}; choose from {EMPTY_POLICIES}")
+        if not (np.isfinite(self.delay) and self.delay >= 0):
+            raise InvalidInputError(f"delay must be a non-negative number, got {self.delay}")
+        if self.relax_selection not in ("rule", "least_level"):
+            raise InvalidInputError(f"relax_selection must be 'rule' or 'least_level', got "
+                                    f"{self.relax_selection!r}")
+        if not (np.isfinite(self.window) and self.window > 0):
+            raise InvalidInputError(f"window must be a positive number, got {self.window}")
+        if not (np.isfinite(self.relax_margin) and self.relax_margin >= 0):
+            raise InvalidInputError(f"relax_margin must be non-negative, got {self.relax_margin}")
+
+
+@dataclass(frozen=True)
+class Event:
+    """One row of events.csv. ``kind`` is one of falsified, empty, reset, relax, window,
+    retighten, keep, data_reset, selection_failed. ``violation`` is the amount (row units) by
+    which the falsifying datum was exceeded and ``tag`` the row's tag (e.g. the joint)."""
+
+    t: float
+    kind: str
+    n_constraints: int
+    figure: float
+    solver: str
+    status: str
+    solve_time_s: float
+    n_solves: int
+    level: float
+    violation: float
+    tag: int
+    theta: np.ndarray
+
+    def as_row(self) -> list:
+        return [self.t, self.kind, self.n_constraints, self.figure, self.solver, self.status,
+                self.solve_time_s, self.n_solves, self.level, self.violation, self.tag,
+                *self.theta.tolist()]
+
+
+class Supervisor:
+    """Holds the unfalsified set, the controller in the loop and the one waiting to enter it."""
+
+    def __init__(self, unfalsified_set: HalfspaceSet, theta0, config: SupervisorConfig):
+        self.set = unfalsified_set
+        self.config = config
+        self._active = np.array(theta0, dtype=float)
+        if self._active.shape != (unfalsified_set.n,):
+            raise InvalidInputError(
+                f"theta0 must have length {unfalsified_set.n}, got shape {self._active.shape}")
+        self._pending: np.ndarray | None = None
+        self._pending_at = np.inf
+        self._hint: np.ndarray | None = None
+        self._suspended = False
+        self._last_sample = None
+        self._relaxed_at: float | None = None
+        self.events: list[Event] = []
+
+    @property
+    def candidate(self) -> np.ndarray:
+        """The most recently selected θ (in the loop, or waiting for the computation delay)."""
+        return self._active if self._pending is None else self._pending
+
+    def active_theta(self, t: float) -> np.ndarray:
+        """The θ acting at time t (a pending selection enters once its delay has elapsed)."""
+        if self._pending is not None and t >= self._pending_at - 1e-12:
+            self._active, self._pending = self._pending, None
+        return self._active
+
+    def observe_slabs(self, t: float, A, b, width, tag=None) -> bool:
+        """Stream one sample's slabs |Aθ − b| ≤ width; returns True when it falsified."""
+        start = self._retighten(t)
+        self.set.add_slabs(A, b, width, t=t, tag=tag)
+        self._last_sample = (A, b, width, tag)
+        return self._check(t, start)
+
+    def observe_halfspaces(self, t: float, G, h, tag=None) -> bool:
+        start = self._retighten(t)
+        self.set.add_halfspaces(G, h, t=t, tag=tag)
+        self._last_sample = None
+        return self._check(t, start)
+
+    def reset_data(self, t: float) -> None:
+        """Scheduled data reset: Θ = Θ₀, nominal level; the controller in the loop stays."""
+        self.set.reset()
+        self._hint = None
+        self._suspended = False
+        self._relaxed_at = None
+        self._log(t, "data_reset", figure=float("nan"), theta=self.candidate)
+
+    # ------------------------------------------------------------------ internals
+    def _retighten(self, t: float) -> int:
+        """First row the next check must cover: the new rows, or every data row once a
+        temporary relaxation (policy ``window``) has expired and the nominal level is back."""
+        if self._relaxed_at is None or t - self._relaxed_at < self.config.window - 1e-12:
+            return self.set.n_constraints
+        self.set.forget_before(t - self.config.window)
+        self.set.set_level(1.0)
+        self._relaxed_at = None
+        self._hint = None
+        self._log(t, "retighten", figure=1.0, theta=self.candidate)
+        return self.set.n_prior
+
+    def _check(self, t: float, start: int) -> bool:
+        if self._suspended:
+            return False
+        worst, row = self.set.worst_violation(self.candidate, start)
+        if worst <= self.config.falsify_tol:
+            return False
+        _, tag, norm = self.set.describe_row(row)
+        self._select(t, "falsified", worst * norm, tag)
+        return True
+
+    def _select(self, t, kind, amount=float("nan"), tag=-1) -> None:
+        sol = self.config.rule.select(self.set, self.candidate, self._hint)
+        if sol.ok:
+            self._accept(t, kind, sol, amount, tag)
+        elif sol.status == Status.INFEASIBLE:
+            self._log(t, "empty", sol=sol, violation=amount, tag=tag)
+            self._on_empty(t)
+        else:
+            self._log(t, "selection_failed", sol=sol, violation=amount, tag=tag)
+
+    def _accept(self, t, kind, sol: Solution, amount=float("nan"), tag=-1) -> None:
+        self._pending = np.array(sol.theta, dtype=float)
+        self._pending_at = t + self.config.delay
+        self._hint = sol.working_set
+        self._log(t, kind, sol=sol, violation=amount, tag=tag, theta=self._pending)
+
+    def _on_empty(self, t: float) -> None:
+        policy = self.config.empty_policy
+        if policy == "raise":
+            raise EmptySetError(
+                f"unfalsified set empty at t = {t:g} with {self.set.n_constraints} rows; "
+                "choose empty_policy 'relax', 'reset' or 'keep' to continue")
+        if policy == "keep":
+            self._suspended = True
+            self._log(t, "keep", figure=float("nan"), theta=self.candidate)
+            return
+        if policy == "reset":
+            self.set.reset()
+            self._hint = None
+            if self._last_sample is not None:
+                A, b, width, tag = self._last_sample
+                self.set.add_slabs(A, b, width, t=t, tag=tag)
+            sol = self.config.rule.select(self.set, self.candidate, None)
+            if sol.ok:
+                self._accept(t, "reset", sol)
+                return
+        else:  # relax, or window: forget old data first, then relax if still needed
+            if policy == "window":
+                self.set.forget_before(t - self.config.window)
+                self.set.set_level(1.0)
+                self._hint = None
+                sol = self.config.rule.select(self.set, self.candidate, None)
+                if sol.ok:
+                    self._accept(t, "window", sol)
+                    return
+            least = self.set.least_level(self.config.rule.solver, previous=self.candidate)
+            if least.ok:
+                level = max(least.figure, self.set.level, 1.0) * (1.0 + self.config.relax_margin)
+                self.set.set_level(level)
+                self._hint = least.working_set
+                if self.config.relax_selection == "least_level":
+                    sol = least
+                else:
+                    sol = self.config.rule.select(self.set, self.candidate, self._hint)
+                if sol.ok:
+                    self._accept(t, "relax", sol)
+                    if policy == "window":
+                        self._relaxed_at = t
+                    return
+        self._suspended = True
+        self._log(t, "keep", figure=float("nan"), theta=self.candidate)
+
+    def _log(self, t, kind, *, sol: Solution | None = None, figure=None, violation=float("nan"),
+             tag=-1, theta=None) -> None:
+        theta = self.candidate if theta is None else theta
+        if sol is not None:
+            self.events.append(Event(
+                float(t), kind, self.set.n_constraints, float(sol.figure), sol.solver,
+                str(sol.status), sol.total_time, sol.n_solves, self.set.level, float(violation),
+                int(tag), np.array(theta, dtype=float)))
+        else:
+            self.events.append(Event(
+                float(t), kind, self.set.n_constraints, float(figure), "", "", 0.0, 0,
+                self.set.level, float(violation), int(tag), np.array(theta, dtype=float)))

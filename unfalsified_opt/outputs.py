@@ -1,0 +1,72 @@
+"""Run outputs (SPEC §4.3): summary.json, trajectory.npz, events.csv, figures/*.png."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+from importlib.metadata import PackageNotFoundError, version
+from pathlib import Path
+
+import numpy as np
+
+from .loop import EVENT_FIELDS, Event
+
+_PACKAGES = ("unfalsified_opt", "numpy", "scipy", "cvxpy", "clarabel", "highspy", "osqp",
+             "matplotlib")
+
+
+def versions() -> dict:
+    found = {"python": platform.python_version()}
+    for name in _PACKAGES:
+        try:
+            found[name] = version(name)
+        except PackageNotFoundError:
+            found[name] = None
+    return found
+
+
+def _jsonable(value):
+    if isinstance(value, dict):
+        return {str(k): _jsonable(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_jsonable(v) for v in value]
+    if isinstance(value, np.ndarray):
+        return _jsonable(value.tolist())
+    if isinstance(value, np.generic):
+        return _jsonable(value.item())
+    if isinstance(value, float) and not math.isfinite(value):
+        return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
+    return value
+
+
+def write_summary(out_dir: Path, summary: dict) -> Path:
+    path = out_dir / "summary.json"
+    path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")
+    return path
+
+
+def write_events(out_dir: Path, events_by_case: dict[str, list[Event]], n_theta: int) -> Path:
+    """One row per event, with the case label first and θ last (theta_1 … theta_n)."""
+    path = out_dir / "events.csv"
+    with open(path, "w", newline="", encoding="utf-8") as fh:
+        writer = csv.writer(fh)
+        writer.writerow(["case", *EVENT_FIELDS, *(f"theta_{i + 1}" for i in range(n_theta))])
+        for label, events in events_by_case.items():
+            for event in events:
+                writer.writerow([label, *(_csv_value(v) for v in event.as_row())])
+    return path
+
+
+def _csv_value(value):
+    if isinstance(value, float):
+        return "" if math.isnan(value) else repr(value)
+    return value
+
+
+def write_trajectory(out_dir: Path, arrays: dict[str, np.ndarray]) -> Path:
+    path = out_dir / "trajectory.npz"
+    with open(path, "wb") as fh:
+        np.savez_compressed(fh, **arrays)
+    return path

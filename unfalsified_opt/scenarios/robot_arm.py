@@ -1,0 +1,379 @@
+"""Robot-arm scenario (SPEC §3.1, monograph §3.4.5): simulation of one controller × actuator case.
+
+Sample k at t_k = k·dt:
+1. the supervisor hands over the θ̂ acting at t_k (a selection made at t_j enters at t_j + delay);
+2. the controller computes u_k from the measured q_k, q̇_k;
+3. the accelerometer reads q̈_k, the plant's acceleration at t_k with the torque then acting
+   (u_k + d for the ideal actuator, the actuator state + d otherwise), so (q, q̇, q̈, u) belong to
+   the same instant as the specification requires;
+4. the supervisor streams the slabs |Y(q_k, q̇_k, q̈_k)θ − u_k| ≤ d̄ and checks θ̂;
+5. RK4 integrates the plant to t_{k+1} with u_k held.
+The true θ switches between the light and heavy payload at multiples of the payload period; the
+unfalsified controller's data are reset at the same instants (Θ = Θ₀).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from ..controllers.computed_torque import computed_torque
+from ..controllers.slotine_li import SlotineLiGains, slotine_li_step
+from ..errors import InvalidInputError
+from ..loop import Event, Supervisor, SupervisorConfig
+from ..plants.two_link_arm import ArmParameters, forward_dynamics, regressor
+from ..select.rules import make_rule
+from ..sets.halfspace import HalfspaceSet
+from ..sim import rk4_step
+
+CONTROLLERS = ("unfalsified", "slotine_li")
+
+
+@dataclass(frozen=True)
+class ArmCase:
+    controller: str
+    bandwidth_hz: float
+
+    @property
+    def tau(self) -> float:
+        return 0.0 if math.isinf(self.bandwidth_hz) else 1.0 / (2.0 * math.pi * self.bandwidth_hz)
+
+    @property
+    def label(self) -> str:
+        bw = "ideal" if math.isinf(self.bandwidth_hz) else f"{self.bandwidth_hz:g}Hz"
+        return f"{self.controller}_{bw}"
+
+
+@dataclass
+class CaseResult:
+    case: ArmCase
+    t: np.ndarray
+    q: np.ndarray
+    q_ref: np.ndarray
+    u: np.ndarray
+    theta_hat: np.ndarray
+    theta_true: np.ndarray
+    diverged_at: float | None
+    wall_time: float
+    events: list[Event] = field(default_factory=list)
+
+
+def payload_thetas(plant: dict) -> tuple[np.ndarray, np.ndarray]:
+    common = {k: float(plant[k]) for k in ("m1", "l1", "I1", "lc1", "lce", "delta_e_deg")}
+    light = ArmParameters(me=float(plant["light_me"]), Ie=float(plant["light_Ie"]), **common)
+    heavy = ArmParameters(me=float(plant["heavy_me"]), Ie=float(plant["heavy_Ie"]), **common)
+    return light.theta(), heavy.theta()
+
+
+def inertia_prior_rows(facets: int = 8, ratio: float = 1.5):
+    """A polyhedral inner approximation of H(θ,q) ≻ 0 ∀q, as rows G θ ≤ 0.
+
+    H ≻ 0 ∀q ⇔ θ₂ > 0 and ‖(θ₃, θ₄)‖² < θ₂(θ₁ − θ₂) (a rotated second-order cone). Since
+    √(xy) ≥ min(αx, y/α) for any α > 0, the cone contains
+    {‖(θ₃,θ₄)‖ ≤ min(αθ₂, (θ₁ − θ₂)/α)}; the Euclidean norm is bounded by the facets of a
+    circumscribed polygon, n_kᵀ(θ₃,θ₄) ≤ cos(π/K)·(…). α = ``ratio`` is the assumed ratio
+    √((θ₁ − θ₂)/θ₂), 1.5 for this arm's geometry whatever the payload.
+    """
+    rows = []
+    shrink = math.cos(math.pi / facets)
+    for k in range(facets):
+        phi = 2.0 * math.pi * k / facets
+        c, s = math.cos(phi), math.sin(phi)
+        rows.append([0.0, -shrink * ratio, c, s])  # n·(θ₃,θ₄) ≤ cos(π/K) α θ₂
+        rows.append([-shrink / ratio, shrink / ratio, c, s])  # ≤ cos(π/K)(θ₁ − θ₂)/α
+    return np.array(rows), np.zeros(len(rows))
+
+
+def _rule(cfg: dict, solver):
+    if cfg["selection"] == "deep_projection":
+        return make_rule("deep_projection", solver, depth=float(cfg["depth_fraction"]))
+    return make_rule(cfg["selection"], solver)
+
+
+def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
+                  progress=None) -> CaseResult:
+    """Run one controller × actuator case. ``progress(k)`` is called every 100 samples."""
+    started = time.perf_counter()
+    sim, plant, traj = config["simulation"], config["plant"], config["trajectory"]
+    dt = float(sim["dt"])
+    n_steps = int(round(float(sim["duration"]) / dt))
+    substeps = int(sim["rk4_substeps"])
+    period_steps = int(round(float(plant["payload_period"]) / dt))
+    if period_steps < 1 or n_steps < 1:
+        raise InvalidInputError("duration and payload_period must be at least one sample")
+    light, heavy = payload_thetas(plant)
+    amp_d = np.asarray(plant["disturbance_amplitude"], dtype=float)
+    w_d = 2.0 * math.pi * np.asarray(plant["disturbance_frequency_hz"], dtype=float)
+    amp_q = np.radians(np.asarray(traj["amplitude_deg"], dtype=float))
+    w_q = 2.0 * math.pi * float(traj["frequency_hz"])
+    tau = case.tau
+    limit = float(sim["divergence_error"])
+
+    def rhs(t, x, u, theta):
+        d0 = amp_d[0] * math.sin(w_d[0] * t)
+        d1 = amp_d[1] * math.sin(w_d[1] * t)
+        if tau > 0.0:
+            torque = (x[4] + d0, x[5] + d1)
+            dua = ((u[0] - x[4]) / tau, (u[1] - x[5]) / tau)
+        else:
+            torque = (u[0] + d0, u[1] + d1)
+            dua = (0.0, 0.0)
+        qdd = forward_dynamics(theta, x[0:2], x[2:4], torque)
+        return np.array([x[2], x[3], qdd[0], qdd[1], dua[0], dua[1]])
+
+    x = np.array([*plant["q0"], *plant["qdot0"], 0.0, 0.0], dtype=float)
+    t_grid = np.arange(n_steps) * dt
+    q_log = np.full((n_steps, 2), np.nan)
+    qref_log = np.empty((n_steps, 2))
+    u_log = np.full((n_steps, 2), np.nan)
+    th_log = np.full((n_steps, 4), np.nan)
+    true_log = np.empty((n_steps, 4))
+    q_ref = amp_q[:, None] * (1.0 - np.cos(w_q * t_grid))[None, :]
+    qdot_ref = amp_q[:, None] * w_q * np.sin(w_q * t_grid)[None, :]
+    qddot_ref = amp_q[:, None] * w_q * w_q * np.cos(w_q * t_grid)[None, :]
+    qref_log[:] = q_ref.T
+
+    supervisor = None
+    if case.controller == "unfalsified":
+        cfg = config["unfalsified"]
+        lam = float(cfg["lambda"])
+        half = float(cfg["box_half_width"])
+        S = HalfspaceSet.box(-half * np.ones(4), half * np.ones(4), capacity=4096)
+        if cfg["prior"] == "inertia":
+            G, h = inertia_prior_rows()
+            S.add_halfspaces(G, h, prior=True)
+        elif cfg["prior"] != "none":
+            raise InvalidInputError(f"unknown prior {cfg['prior']!r}; use 'none' or 'inertia'")
+        supervisor = Supervisor(S, np.asarray(cfg["theta0"], dtype=float), SupervisorConfig(
+            rule=_rule(cfg, solver), empty_policy=cfg["empty_policy"],
+            delay=float(cfg["delay"]), relax_margin=float(cfg["relax_margin"]),
+            relax_selection=cfg["relax_selection"], window=float(cfg["window"])))
+        reset_steps = int(round(float(cfg["reset_period"]) / dt))
+        d_bar = np.asarray(cfg["d_bar"], dtype=float)
+        tags = np.array([0, 1])
+    elif case.controller == "slotine_li":
+        cfg = config["slotine_li"]
+        gains = SlotineLiGains(kd=float(cfg["kd"]), lam=float(cfg["lambda"]),
+                               gamma=tuple(float(g) for g in cfg["gamma"]))
+        theta_hat = np.asarray(cfg["theta0"], dtype=float)
+    else:
+        raise InvalidInputError(f"unknown controller {case.controller!r}; choose {CONTROLLERS}")
+
+    diverged_at = None
+    for k in range(n_steps):
+        t = k * dt
+        theta_true = light if (k // period_steps) % 2 == 0 else heavy
+        true_log[k] = theta_true
+        q, qdot = x[0:2], x[2:4]
+        if supervisor is not None:
+            if k > 0 and k % reset_steps == 0:
+                supervisor.reset_data(t)
+            theta_hat = supervisor.active_theta(t)
+            u = computed_torque(theta_hat, q, qdot, q_ref[:, k], qdot_ref[:, k],
+                                qddot_ref[:, k], lam)
+            acting = x[4:6] if tau > 0.0 else u
+            disturbance = amp_d * np.sin(w_d * t)
+            qddot = forward_dynamics(theta_true, q, qdot, acting + disturbance)
+            supervisor.observe_slabs(t, regressor(q, qdot, qddot), u, d_bar, tag=tags)
+        else:
+            u, theta_next = slotine_li_step(gains, theta_hat, q, qdot, q_ref[:, k],
+                                            qdot_ref[:, k], qddot_ref[:, k], dt)
+        q_log[k], u_log[k], th_log[k] = q, u, theta_hat
+        if supervisor is None:
+            theta_hat = theta_next
+        x = rk4_step(rhs, t, x, u, theta_true, dt, substeps)
+        error = np.max(np.abs(x[0:2] - q_ref[:, min(k + 1, n_steps - 1)]))
+        if not (np.all(np.isfinite(x)) and error <= limit):
+            diverged_at = t + dt
+            break
+        if progress is not None and k % 100 == 0:
+            progress(k)
+    events = supervisor.events if supervisor is not None else []
+    return CaseResult(case, t_grid, q_log, qref_log, u_log, th_log, true_log, diverged_at,
+                      time.perf_counter() - started, events)
+
+
+SELECTION_KINDS = ("falsified", "relax", "reset", "window")
+
+
+def case_metrics(result: CaseResult, config: dict) -> dict:
+    """Headline numbers of one case (the table of docs/robot-arm.md)."""
+    dt = float(config["simulation"]["dt"])
+    period = float(config["plant"]["payload_period"])
+    ran = np.isfinite(result.q[:, 0])
+    error = result.q_ref[ran] - result.q[ran]
+    u = result.u[ran]
+    metrics = {
+        "controller": result.case.controller,
+        "actuator_bandwidth_hz": result.case.bandwidth_hz,
+        "tau_s": result.case.tau,
+        "bounded": result.diverged_at is None,
+        "diverged_at_s": result.diverged_at,
+        "rms_error_rad": np.sqrt(np.mean(error**2, axis=0)).tolist(),
+        "max_error_rad": np.max(np.abs(error), axis=0).tolist(),
+        "rms_torque_nm": np.sqrt(np.mean(u**2, axis=0)).tolist(),
+        "max_torque_nm": np.max(np.abs(u), axis=0).tolist(),
+        "wall_time_s": result.wall_time,
+        "theta_settle_time_s": theta_settle_time(result, period, dt),
+    }
+    if result.case.controller == "unfalsified":
+        metrics.update(event_metrics(result.events, float(config["simulation"]["duration"]),
+                                     period))
+    return metrics
+
+
+def theta_settle_time(result: CaseResult, period: float, dt: float, band: float = 0.05):
+    """Median over payload intervals of the time after the switch from which θ̂ stays within
+    ``band`` (relative, every component) of the true θ; None if it never does in some
+    interval. A crisp square wave settles in milliseconds; a sluggish estimate never."""
+    steps = int(round(period / dt))
+    rel = np.max(np.abs(result.theta_hat - result.theta_true) / np.abs(result.theta_true), axis=1)
+    times = []
+    for start in range(0, rel.shape[0], steps):
+        chunk = rel[start:start + steps]
+        if chunk.size < steps or not np.all(np.isfinite(chunk)):
+            continue
+        outside = np.flatnonzero(chunk > band)
+        if outside.size and outside[-1] == steps - 1:
+            return None
+        times.append(0.0 if outside.size == 0 else (outside[-1] + 1) * dt)
+    return float(np.median(times)) if times else None
+
+
+def event_metrics(events: list[Event], duration: float, period: float) -> dict:
+    falsifications = [e for e in events if e.kind in ("falsified", "empty")]
+    selections = [e for e in events if e.kind in SELECTION_KINDS]
+    n_intervals = int(round(duration / period))
+    per_interval = np.zeros(max(n_intervals, 1), dtype=int)
+    for e in falsifications:
+        per_interval[min(int(e.t // period), per_interval.size - 1)] += 1
+    solve_ms = np.array([e.solve_time_s for e in selections]) * 1e3
+    rows = np.array([e.n_constraints for e in selections])
+    kinds = {k: sum(1 for e in events if e.kind == k) for k in
+             ("falsified", "empty", "relax", "window", "reset", "retighten", "keep",
+              "selection_failed")}
+    return {
+        "falsifications": len(falsifications),
+        "falsifications_per_interval": {
+            "min": int(per_interval.min()), "median": float(np.median(per_interval)),
+            "max": int(per_interval.max()), "all": per_interval.tolist()},
+        "event_solve_ms": {
+            "median": float(np.median(solve_ms)) if solve_ms.size else None,
+            "max": float(np.max(solve_ms)) if solve_ms.size else None},
+        "rows_at_events": {
+            "median": float(np.median(rows)) if rows.size else None,
+            "max": int(np.max(rows)) if rows.size else None},
+        "max_level": max((e.level for e in events), default=1.0),
+        "event_counts": kinds,
+    }
+
+
+def cases_from_config(config: dict) -> list[ArmCase]:
+    controllers = list(config["run"]["controllers"])
+    for c in controllers:
+        if c not in CONTROLLERS:
+            raise InvalidInputError(f"unknown controller {c!r} in run.controllers; "
+                                    f"choose from {CONTROLLERS}")
+    bandwidths = [float(b) for b in config["actuator"]["bandwidths_hz"]]
+    for b in bandwidths:
+        if not b > 0:
+            raise InvalidInputError(f"actuator bandwidths must be positive (inf = ideal), got {b}")
+    return [ArmCase(c, b) for c in controllers for b in bandwidths]
+
+
+def trajectory_arrays(results: list[CaseResult]) -> dict[str, np.ndarray]:
+    """trajectory.npz: ``t``, ``cases`` (labels), and ``<label>__<key>`` per case."""
+    arrays = {"t": results[0].t, "cases": np.array([r.case.label for r in results])}
+    for r in results:
+        for key in ("q", "q_ref", "u", "theta_hat", "theta_true"):
+            arrays[f"{r.case.label}__{key}"] = getattr(r, key)
+    return arrays
+
+
+def format_table(metrics: list[dict]) -> str:
+    """Markdown table of the comparison."""
+    head = ("| controller | actuator | bounded | RMS error q1, q2 (rad) | max error q1, q2 (rad) "
+            "| RMS torque u1, u2 (N·m) | falsifications / 0.5 s min/med/max "
+            "| event solve median / max (ms) | rows at events median / max |")
+    lines = [head, "|" + "---|" * 9]
+    for m in metrics:
+        bw = m["actuator_bandwidth_hz"]
+        actuator = "ideal" if math.isinf(bw) else f"{bw:g} Hz"
+        bounded = "yes" if m["bounded"] else f"diverged at {m['diverged_at_s']:.3f} s"
+        pair = lambda v, f="{:.4f}": ", ".join(f.format(x) for x in v)  # noqa: E731
+        if m["controller"] == "unfalsified":
+            f = m["falsifications_per_interval"]
+            s, rows = m["event_solve_ms"], m["rows_at_events"]
+            events = f"{f['min']} / {f['median']:g} / {f['max']}"
+            solve = ("–" if s["median"] is None else f"{s['median']:.2f} / {s['max']:.2f}")
+            rows_txt = ("–" if rows["median"] is None else f"{rows['median']:g} / {rows['max']}")
+        else:
+            events = solve = rows_txt = "–"
+        lines.append(f"| {m['controller']} | {actuator} | {bounded} | {pair(m['rms_error_rad'])} "
+                     f"| {pair(m['max_error_rad'])} | {pair(m['rms_torque_nm'], '{:.1f}')} "
+                     f"| {events} | {solve} | {rows_txt} |")
+    return "\n".join(lines)
+
+
+def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = None,
+        plot: bool = True, quiet: bool = False) -> dict:
+    """Run every controller × actuator case, write the outputs of SPEC §4.3, return the summary.
+
+    The scenario has no random element; ``seed`` is recorded for the record's sake.
+    """
+    from pathlib import Path
+
+    from ..outputs import versions, write_events, write_summary, write_trajectory
+    from ..progress import progress_meter
+
+    started = time.perf_counter()
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    cases = cases_from_config(config)
+    sim = config["simulation"]
+    n_steps = int(round(float(sim["duration"]) / float(sim["dt"])))
+    bar = progress_meter(len(cases) * n_steps, "robot-arm", enabled=not quiet)
+    results = []
+    try:
+        for case in cases:
+            done = [0]
+
+            def tick(k, done=done):
+                bar.update(k - done[0])
+                done[0] = k
+
+            result = simulate_case(config, case, solver=solver, progress=tick)
+            bar.update(n_steps - done[0])
+            results.append(result)
+    finally:
+        bar.close()
+    metrics = {r.case.label: case_metrics(r, config) for r in results}
+    table = format_table(list(metrics.values()))
+    summary = {
+        "scenario": "robot-arm",
+        "parameters": config,
+        "seed": seed,
+        "solver": solver or "clarabel",
+        "versions": versions(),
+        "wall_time_s": time.perf_counter() - started,
+        "cases": metrics,
+        "table_markdown": table,
+        "outputs": {"trajectory_keys": ["t", "cases"] + [
+            f"<case>__{k}" for k in ("q", "q_ref", "u", "theta_hat", "theta_true")]},
+    }
+    write_trajectory(out_dir, trajectory_arrays(results))
+    write_events(out_dir, {r.case.label: r.events for r in results}, 4)
+    if plot:
+        from .robot_arm_figures import write_figures
+
+        write_figures(out_dir / "figures", results)
+    summary["wall_time_s"] = time.perf_counter() - started
+    write_summary(out_dir, summary)
+    if not quiet:
+        print(table)
+        print(f"\nwrote {out_dir}/summary.json, trajectory.npz, events.csv"
+              + (", figures/*.png" if plot else ""))
+    return summary
