@@ -68,23 +68,26 @@ def payload_thetas(plant: dict) -> tuple[np.ndarray, np.ndarray]:
     return light.theta(), heavy.theta()
 
 
-def inertia_prior_rows(facets: int = 8, ratio: float = 1.5):
-    """A polyhedral inner approximation of H(θ,q) ≻ 0 ∀q, as rows G θ ≤ 0.
+def inertia_prior_rows(facets: int = 8, ratio: float = 1.5, floor: float = 0.01):
+    """A polyhedral inner approximation of H(θ,q) ≻ 0 ∀q, as rows G θ ≤ h.
 
     H ≻ 0 ∀q ⇔ θ₂ > 0 and ‖(θ₃, θ₄)‖² < θ₂(θ₁ − θ₂) (a rotated second-order cone). Since
     √(xy) ≥ min(αx, y/α) for any α > 0, the cone contains
     {‖(θ₃,θ₄)‖ ≤ min(αθ₂, (θ₁ − θ₂)/α)}; the Euclidean norm is bounded by the facets of a
     circumscribed polygon, n_kᵀ(θ₃,θ₄) ≤ cos(π/K)·(…). α = ``ratio`` is the assumed ratio
-    √((θ₁ − θ₂)/θ₂), 1.5 for this arm's geometry whatever the payload.
+    √((θ₁ − θ₂)/θ₂), 1.5 for this arm's geometry whatever the payload. The floors
+    θ₂ ≥ ``floor`` and θ₁ − θ₂ ≥ ``floor`` (kg·m²) make the inequality strict: H ≻ 0, not ⪰.
     """
-    rows = []
+    rows = [[0.0, -1.0, 0.0, 0.0], [-1.0, 1.0, 0.0, 0.0]]
+    rhs = [-floor, -floor]
     shrink = math.cos(math.pi / facets)
     for k in range(facets):
         phi = 2.0 * math.pi * k / facets
         c, s = math.cos(phi), math.sin(phi)
         rows.append([0.0, -shrink * ratio, c, s])  # n·(θ₃,θ₄) ≤ cos(π/K) α θ₂
         rows.append([-shrink / ratio, shrink / ratio, c, s])  # ≤ cos(π/K)(θ₁ − θ₂)/α
-    return np.array(rows), np.zeros(len(rows))
+        rhs += [0.0, 0.0]
+    return np.array(rows), np.array(rhs)
 
 
 def _rule(cfg: dict, solver):

@@ -44,10 +44,6 @@ class Outcome:
     solve_time: float = 0.0
     iterations: int = 0
     objective: float = float("nan")
-    A: np.ndarray | None = None
-    b: np.ndarray | None = None
-    duals: np.ndarray | None = None
-    """The last subproblem's rows (fixed rows first) and multipliers, for post-analysis."""
 
 
 def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
@@ -95,12 +91,14 @@ def solve(
         out.iterations += raw.iterations
         out.status = raw.status
         out.working_set = ws
+        if raw.status == Status.INFEASIBLE and np.any(clipped):
+            trust *= 100.0  # the trust region, not the problem, may exclude every point
+            continue
         if not raw.status.has_solution:
             out.x = None
             return out
         out.x = raw.x if P is None else polish_qp(P, q, A, b, raw.x)
         out.objective = raw.objective
-        out.A, out.b, out.duals = A, b, raw.duals
         if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
                                       <= 1e-6 * trust):
             trust *= 100.0
@@ -126,43 +124,36 @@ def polish_qp(P, q, A, b, x):
 
     Interior-point methods stop on a relative objective gap, which in a flat direction leaves
     the point off by about the square root of the tolerance (1e-4 for 1e-9). A guess of the
-    active set whose KKT point is primal feasible with non-negative multipliers is the exact
-    optimum of the convex QP; if no guess passes, the unpolished point is returned.
+    active set (at most as many rows as variables, the tightest first) whose KKT point is
+    primal feasible with non-negative multipliers is the exact optimum of the convex QP; if no
+    guess passes, the unpolished point is returned.
     """
     n = x.shape[0]
     slack = b - A @ x
     feas_tol = 1e-12 * (1.0 + float(np.max(np.abs(b))))
+    order = np.argsort(slack)
     for threshold in (1e-3, 1e-5, 1e-7):
-        active = np.flatnonzero(slack <= threshold * (1.0 + np.abs(b)))
+        tight = order[:n]
+        active = tight[slack[tight] <= threshold * (1.0 + np.abs(b[tight]))]
         k = active.size
         K = np.zeros((n + k, n + k))
         K[:n, :n] = P
         K[:n, n:] = A[active].T
         K[n:, :n] = A[active]
-        rhs = np.concatenate([-q, b[active]])
-        sol, *_ = np.linalg.lstsq(K, rhs, rcond=None)
+        try:
+            sol = np.linalg.solve(K, np.concatenate([-q, b[active]]))
+        except np.linalg.LinAlgError:
+            continue
         candidate, multipliers = sol[:n], sol[n:]
-        if (np.max(A @ candidate - b) <= feas_tol and np.all(multipliers >= -1e-9)
-                and np.allclose(K @ sol, rhs, rtol=1e-9, atol=1e-12)):
+        if np.max(A @ candidate - b) <= feas_tol and np.all(multipliers >= -1e-9):
             return candidate
     return x
 
 
-def unique_lp_solution(out: Outcome) -> bool:
-    """Whether the LP optimum ``out.x`` is provably unique.
+def trim(working_set: np.ndarray, slack: np.ndarray, keep: int = INITIAL_SIZE) -> np.ndarray:
+    """The ``keep`` rows of a working set that are tightest at the solution: the hint for the
+    next event. Without trimming the hint would grow with every event."""
+    if working_set.size <= keep:
+        return working_set
+    return np.sort(working_set[np.argsort(slack[working_set])[:keep]])
 
-    By complementary slackness every optimal point satisfies with equality each row whose
-    multiplier is positive; if those rows have full column rank they pin the point down.
-    Multipliers below 1e-6 of the largest are treated as zero (interior-point duals of inactive
-    rows are small but not exactly zero), and the pinned point must reproduce ``out.x``.
-    """
-    if out.duals is None or out.x is None or out.A is None:
-        return False
-    z = out.duals
-    strong = z > 1e-6 * max(float(np.max(z, initial=0.0)), 1e-300)
-    A_act, b_act = out.A[strong], out.b[strong]
-    k = out.x.shape[0]
-    if A_act.shape[0] < k or np.linalg.matrix_rank(A_act, tol=1e-9) < k:
-        return False
-    pinned, *_ = np.linalg.lstsq(A_act, b_act, rcond=None)
-    return bool(np.allclose(pinned, out.x, rtol=1e-6, atol=1e-8))

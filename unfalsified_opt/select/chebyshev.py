@@ -79,9 +79,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     final_ws = out1.working_set
     status = out1.status
 
-    # A provably unique stage-1 optimum has no ties to break: the stage-2 QP would return it.
-    if (tie_break and delta_star > tol
-            and not (depth_fraction == TIE_BREAK_DEPTH and ws.unique_lp_solution(out1))):
+    if tie_break and delta_star > tol:
         qp = qp_backend(backend)
         delta2 = depth_fraction * delta_star
         box2_A, box2_b = box_rows(centre, lower + delta2, upper - delta2, sigma)
@@ -111,8 +109,8 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     certified = violation <= tol
     if not certified:
         status = Status.OPTIMAL_INACCURATE
-    return _result(status, theta, radius, name, timing, final_ws, started, certified=certified,
-                   max_violation=violation)
+    return _result(status, theta, radius, name, timing, ws.trim(final_ws, slack), started,
+                   certified=certified, max_violation=violation)
 
 
 def certified_radius(theta, slack, kappa, lower, upper) -> tuple[float, float]:

@@ -54,17 +54,20 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
                    rows_b=lambda idx: -(excess_c[idx] + hard_margin[idx]) / sigma,
                    violation=violation, working_set=start_ws, tol=tol)
     common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
-                  iterations=out.iterations, n_solves=out.n_solves, working_set=out.working_set)
+                  iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:
         message = ("the hard (non-relaxable) rows and the box are inconsistent"
                    if out.status == Status.INFEASIBLE else f"{backend.name} returned {out.status}")
         return Solution(out.status, None, float("nan"), "level", message=message,
-                        total_time=time.perf_counter() - started, **common)
+                        working_set=out.working_set, total_time=time.perf_counter() - started,
+                        **common)
     theta = last["theta"]
     level, worst = level_at(theta, last["excess"], rows.w, S.box_violation(theta))
     certified = worst <= tol
     status = out.status if certified else Status.OPTIMAL_INACCURATE
+    tightness = rows.w * level - last["excess"]
     return Solution(status, theta, level, "level", certified=certified, max_violation=worst,
+                    working_set=ws.trim(out.working_set, tightness),
                     total_time=time.perf_counter() - started, **common)
 
 

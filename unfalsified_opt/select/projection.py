@@ -24,7 +24,8 @@ def project(S, theta, *, solver=None, margin=1e-7, tol=1e-8) -> Solution:
     backend = qp_backend(resolve_backend(solver))
     margin = min(margin, 0.25 * float(np.min(upper - lower)))
     start_ws = ws.initial_working_set(slack0)
-    sigma = scale_of(slack0[start_ws], upper - lower)
+    # The box violation counts as a slack: with a zero-width box it is the only scale there is.
+    sigma = max(scale_of(slack0[start_ws], upper - lower), S.box_violation(point))
     box_A, box_b = box_rows(point, lower + margin, upper - margin, sigma)
     last = {}
 
@@ -38,9 +39,9 @@ def project(S, theta, *, solver=None, margin=1e-7, tol=1e-8) -> Solution:
                    rows_b=lambda idx: (slack0[idx] - rows.kappa[idx] * margin) / sigma,
                    violation=violation, working_set=start_ws, tol=tol)
     common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
-                  iterations=out.iterations, n_solves=out.n_solves, working_set=out.working_set)
+                  iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:
-        return Solution(out.status, None, float("nan"), "distance",
+        return Solution(out.status, None, float("nan"), "distance", working_set=out.working_set,
                         total_time=time.perf_counter() - started,
                         message=f"{backend.name} returned {out.status}", **common)
     theta_out = last["theta"]
@@ -50,4 +51,5 @@ def project(S, theta, *, solver=None, margin=1e-7, tol=1e-8) -> Solution:
     status = out.status if certified else Status.OPTIMAL_INACCURATE
     return Solution(status, theta_out, float(np.linalg.norm(theta_out - point)), "distance",
                     certified=certified, max_violation=max(worst, 0.0),
+                    working_set=ws.trim(out.working_set, last["slack"]),
                     total_time=time.perf_counter() - started, **common)

@@ -279,6 +279,9 @@ class HalfspaceSet:
 
     def forget_before(self, t: float) -> int:
         """Drop data rows stamped earlier than ``t`` (a sliding window). Returns how many."""
+        t = float(t)
+        if np.isnan(t):
+            raise InvalidInputError("forget_before needs a time, got NaN (±inf are allowed)")
         m, p = self._m, self._n_prior
         keep = ~(self._t[p:m] < t)
         dropped = int(keep.size - np.count_nonzero(keep))

@@ -14,12 +14,15 @@ from .base import Backend, ConvexProblem, RawResult
 
 # name -> (module, class, package that must be importable)
 _REGISTRY: dict[str, tuple[str, str, str]] = {
+    "daqp": ("unfalsified_opt.solvers.daqp_", "DaqpBackend", "daqp"),
     "clarabel": ("unfalsified_opt.solvers.clarabel_", "ClarabelBackend", "clarabel"),
     "highs": ("unfalsified_opt.solvers.highs_", "HighsBackend", "scipy"),
     "cvxpy": ("unfalsified_opt.solvers.cvxpy_", "CvxpyBackend", "cvxpy"),
 }
 
-DEFAULT_SOLVER = "clarabel"
+DEFAULT_SOLVER = "daqp"
+"""The working-set subproblems are small and dense, which is what DAQP is built for; Clarabel
+(interior point, conic) is the general-purpose path and the fallback for QPs."""
 
 
 def available_solvers() -> list[str]:

@@ -46,8 +46,6 @@ class RawResult:
     iterations: int
     setup_time: float
     solve_time: float
-    duals: np.ndarray | None = None
-    """Multipliers z ≥ 0 of the rows A x ≤ b, where the backend reports them."""
 
 
 class Backend(Protocol):

@@ -1,0 +1,99 @@
+"""The command line: list, run, outputs, and one-line errors with a non-zero exit."""
+
+from __future__ import annotations
+
+import csv
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from unfalsified_opt.cli import main
+from unfalsified_opt.config import apply_overrides, load_config
+from unfalsified_opt.errors import InvalidInputError, UnknownOptionError
+from unfalsified_opt.loop import EVENT_FIELDS
+
+SHORT = ["--set", "simulation.duration=0.05", "--quiet"]
+
+
+def test_list_names_the_robot_arm_and_the_solvers(capsys):
+    assert main(["list"]) == 0
+    out = capsys.readouterr().out
+    assert "robot-arm" in out and "clarabel" in out
+
+
+@pytest.mark.parametrize("args, fragment", [
+    (["--set", "unfalsified.bogus=1"], "unknown option 'unfalsified.bogus'"),
+    (["--set", "unfalsified.lambda=fast"], "expected float"),
+    (["--set", "nonsense"], "expects key=value"),
+    (["--solver", "gurobi-ish"], "unknown solver 'gurobi-ish'; available: daqp, clarabel"),
+    (["--set", "unfalsified.empty_policy=maybe"], "unknown empty_policy 'maybe'"),
+    (["--set", "actuator.bandwidths_hz=[-5.0]"], "bandwidths must be positive"),
+])
+def test_bad_input_exits_non_zero_with_one_line(tmp_path, capsys, args, fragment):
+    code = main(["run", "robot-arm", "--out", str(tmp_path), *SHORT, *args])
+    err = capsys.readouterr().err
+    assert code == 2
+    assert fragment in err
+    assert len(err.strip().splitlines()) == 1
+
+
+def test_unknown_scenario_and_missing_file(tmp_path, capsys):
+    assert main(["run", "no-such-scenario", "--out", str(tmp_path)]) == 2
+    assert "unknown scenario 'no-such-scenario'" in capsys.readouterr().err
+    assert main(["run", str(tmp_path / "missing.toml")]) == 2
+    assert "no such scenario file" in capsys.readouterr().err
+
+
+def test_run_writes_the_documented_outputs(tmp_path):
+    assert main(["run", "robot-arm", "--out", str(tmp_path), "--seed", "3", *SHORT,
+                 "--set", "actuator.bandwidths_hz=[inf, 20.0]"]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["scenario"] == "robot-arm" and summary["seed"] == 3
+    assert summary["versions"]["numpy"] == np.__version__
+    labels = ["unfalsified_ideal", "unfalsified_20Hz", "slotine_li_ideal", "slotine_li_20Hz"]
+    assert sorted(summary["cases"]) == sorted(labels)
+    case = summary["cases"]["unfalsified_ideal"]
+    for key in ("bounded", "rms_error_rad", "max_error_rad", "rms_torque_nm",
+                "falsifications_per_interval", "event_solve_ms", "rows_at_events"):
+        assert key in case
+    with np.load(tmp_path / "trajectory.npz", allow_pickle=False) as data:
+        assert data["t"].shape == (50,)
+        assert sorted(data["cases"].tolist()) == sorted(labels)
+        for label in labels:
+            for key in ("q", "q_ref", "u", "theta_hat", "theta_true"):
+                assert data[f"{label}__{key}"].shape[0] == 50
+    with open(tmp_path / "events.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    assert rows[0] == ["case", *EVENT_FIELDS, "theta_1", "theta_2", "theta_3", "theta_4"]
+    assert any(r[2] == "falsified" for r in rows[1:])
+    for png in ("tracking_errors", "torques", "theta", "falsifications"):
+        assert (tmp_path / "figures" / f"{png}.png").stat().st_size > 10_000
+
+
+def test_no_plot_writes_no_figures(tmp_path):
+    assert main(["run", "robot-arm", "--out", str(tmp_path), "--no-plot", *SHORT,
+                 "--set", 'run.controllers=["slotine_li"]']) == 0
+    assert not (tmp_path / "figures").exists()
+
+
+def test_module_entry_point_works_from_another_directory(tmp_path):
+    done = subprocess.run([sys.executable, "-m", "unfalsified_opt", "list"], cwd=tmp_path,
+                          capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "robot-arm" in done.stdout
+
+
+def test_overrides_keep_types_and_reject_unknown_keys():
+    config = load_config("robot-arm")
+    changed = apply_overrides(config, ["unfalsified.lambda=25", "unfalsified.prior=none",
+                                       "actuator.bandwidths_hz=[inf, 10]"])
+    assert changed["unfalsified"]["lambda"] == 25.0
+    assert isinstance(changed["unfalsified"]["lambda"], float)
+    assert changed["actuator"]["bandwidths_hz"] == [float("inf"), 10.0]
+    assert config["unfalsified"]["prior"] == "inertia"  # the original is untouched
+    with pytest.raises(UnknownOptionError):
+        apply_overrides(config, ["plant.mass=1"])
+    with pytest.raises(InvalidInputError):
+        apply_overrides(config, ["simulation.duration=[1, 2]"])
