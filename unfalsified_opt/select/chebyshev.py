@@ -62,7 +62,6 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
         rows_A=lambda idx: np.hstack([rows.G[idx], rows.kappa[idx, None]]),
         rows_b=lambda idx: slack_c[idx] / sigma,
         violation=stage1_violation, working_set=start_ws, tol=tol,
-        max_rounds=1 if strategy == "full" else ws.MAX_ROUNDS,
     )
     timing = [out1]
     name = backend.name

@@ -1,0 +1,86 @@
+"""Performance benchmarks (issue 2 targets), as ratios measured side by side in one run.
+
+Not part of the default test run: `python -m pytest -m benchmark -s` prints the tables.
+Each figure is a median over repetitions; the machine is shared, so only ratios are asserted.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+import pytest
+
+from unfalsified_opt.config import load_config
+from unfalsified_opt.scenarios.robot_arm import ArmCase, simulate_case
+from unfalsified_opt.testing.streams import slab_set
+
+pytestmark = pytest.mark.benchmark
+
+
+def median_time(fn, repetitions: int) -> float:
+    times = []
+    for _ in range(repetitions):
+        started = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - started)
+    return float(np.median(times))
+
+
+def naive_cvxpy_chebyshev(G, h, lower, upper):
+    """What a user writes first: rebuild the whole Chebyshev LP in cvxpy and call Clarabel."""
+    import cvxpy as cp
+
+    theta, delta = cp.Variable(G.shape[1]), cp.Variable()
+    norms = np.linalg.norm(G, axis=1)
+    cp.Problem(cp.Maximize(delta), [G @ theta + delta * norms <= h, theta <= upper - delta,
+                                     theta >= lower + delta]).solve(solver="CLARABEL")
+    return float(delta.value)
+
+
+@pytest.mark.parametrize("n_rows", [5_000, 20_000])
+def test_certified_event_solve_against_the_numpy_floor_and_naive_cvxpy(n_rows):
+    rng = np.random.default_rng(2026)
+    S, A, b, w, theta_true = slab_set(rng, 4, n_rows // 2)
+    cold = S.chebyshev_center(previous=theta_true + 0.05)
+    previous = cold.theta + 0.01 * rng.normal(size=4)  # the event: θ moved, as in the loop
+    hint = cold.working_set
+    raw_G = np.vstack([A, -A])
+    raw_h = np.concatenate([b + w, w - b])
+
+    def form_and_check():
+        norms = np.sqrt(np.einsum("ij,ij->i", raw_G, raw_G))
+        return np.max((raw_G / norms[:, None]) @ previous - raw_h / norms)
+
+    def engine():
+        return S.chebyshev_center(previous=previous, working_set=hint)
+
+    floor = median_time(form_and_check, 50)
+    check_only = median_time(lambda: S.worst_violation(previous), 50)
+    fast = median_time(engine, 50)
+    clarabel = median_time(lambda: S.chebyshev_center("clarabel", previous=previous,
+                                                     working_set=hint), 20)
+    naive = median_time(lambda: naive_cvxpy_chebyshev(raw_G, raw_h, S.lower, S.upper), 3)
+    result = engine()
+    reference = naive_cvxpy_chebyshev(raw_G, raw_h, S.lower, S.upper)
+    print(f"\nrows={n_rows}: form+check {floor * 1e3:.3f} ms | check only {check_only * 1e3:.3f} ms"
+          f" | engine (daqp) {fast * 1e3:.3f} ms = {fast / floor:.1f}× floor, "
+          f"{fast / check_only:.1f}× check | engine (clarabel) {clarabel * 1e3:.2f} ms | "
+          f"naive cvxpy+Clarabel {naive * 1e3:.1f} ms = {naive / fast:.0f}× engine | "
+          f"radius {result.figure:.6g} (naive {reference:.6g}), {result.n_solves} solves")
+    assert result.ok
+    # the tie-break keeps at least (1 − 1e-3) of the radius; the naive LP has none
+    assert reference * (1 - 1e-3) * (1 - 1e-6) <= result.figure <= reference * (1 + 1e-6)
+    assert fast <= 5.0 * floor
+    assert naive >= 50.0 * fast
+
+
+def test_full_robot_arm_run_is_five_times_faster_than_real_time():
+    config = load_config("robot-arm")
+    simulated = float(config["simulation"]["duration"])
+    simulate_case(config, ArmCase("unfalsified", math.inf))  # warm imports and caches
+    wall = median_time(lambda: simulate_case(config, ArmCase("unfalsified", math.inf)), 3)
+    print(f"\n5 s unfalsified run, ideal actuator: {wall:.3f} s wall = "
+          f"{simulated / wall:.1f}× real time")
+    assert simulated / wall >= 5.0
