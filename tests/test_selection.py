@@ -343,7 +343,8 @@ def test_bounding_box_of_a_set_far_from_the_box_centre(solver):
     assert box.status == "optimal"
     true_lower, true_upper = np.array([100.0, -0.09]), np.array([1000.0, 0.09])
     assert np.all(box.lower <= true_lower) and np.all(box.upper >= true_upper)
-    allowance = 2e-7 * (1 + np.abs(true_lower)) + 1e-8  # the documented relative padding
+    # the bound is proven from the backend's multipliers; its tightness is theirs (≲ 1e-5)
+    allowance = 1e-5 * (1 + np.abs(true_lower))
     assert np.all(box.lower >= true_lower - allowance)
     assert np.all(box.upper <= true_upper + allowance)
 
@@ -694,3 +695,25 @@ def test_rules_delegate_to_the_set():
     assert make_rule("projection", solver="highs") == ProjectionRule(solver="highs")
     with pytest.raises(InvalidInputError, match="unknown selection rule 'best'"):
         make_rule("best")
+
+
+@pytest.mark.parametrize("dual_scale", [1.0, 0.0, 3.7])
+def test_bounding_box_is_an_outer_bound_even_from_a_wrong_backend(dual_scale):
+    """The bound comes from LP duality, not from the backend's point: moving every point and
+    distorting the multipliers can only make the box looser, never too small."""
+
+    class Distorting(OffsetBackend):
+        def solve(self, problem):
+            raw = super().solve(problem)
+            if raw.duals is None:
+                return raw
+            return dataclasses.replace(raw, duals=dual_scale * raw.duals)
+
+    S = HalfspaceSet.box([0.0, 0.0], [10.0, 10.0])
+    S.add_slabs([[1.0, 0.0], [0.0, 1.0]], [5.0, 5.0], [1.0, 1.0])  # the set is [4, 6]²
+    box = S.bounding_box(Distorting(1.0))
+    assert box.status == "optimal"
+    assert np.all(box.lower <= 4.0) and np.all(box.upper >= 6.0)
+    if dual_scale == 1.0:  # the true multipliers give back the tight box
+        np.testing.assert_allclose(box.lower, [4.0, 4.0], atol=1e-6)
+        np.testing.assert_allclose(box.upper, [6.0, 6.0], atol=1e-6)

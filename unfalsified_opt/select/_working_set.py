@@ -44,6 +44,10 @@ class Outcome:
     solve_time: float = 0.0
     iterations: int = 0
     objective: float = float("nan")
+    A: np.ndarray | None = None
+    b: np.ndarray | None = None
+    duals: np.ndarray | None = None
+    """The last subproblem (fixed rows first, right-hand sides unclipped) and its multipliers."""
 
 
 def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
@@ -99,6 +103,8 @@ def solve(
             return out
         out.x = raw.x if P is None else polish_qp(P, q, A, b, raw.x)
         out.objective = raw.objective
+        out.A, out.duals = A, raw.duals
+        out.b = np.concatenate([fixed_b, b[fixed_b.shape[0]:]])
         if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
                                       <= 1e-6 * trust):
             trust *= 100.0

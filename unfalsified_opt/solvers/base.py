@@ -46,6 +46,8 @@ class RawResult:
     iterations: int
     setup_time: float
     solve_time: float
+    duals: np.ndarray | None = None
+    """Multipliers y ≥ 0 of the rows A x ≤ b (q + Px + Aᵀy = 0 at the optimum), if reported."""
 
 
 class Backend(Protocol):

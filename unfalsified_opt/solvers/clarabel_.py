@@ -66,6 +66,7 @@ class ClarabelBackend:
             iterations=int(raw.iterations),
             setup_time=setup,
             solve_time=float(raw.solve_time),
+            duals=np.asarray(raw.z, dtype=float) if x is not None else None,
         )
 
 

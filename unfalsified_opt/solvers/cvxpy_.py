@@ -41,7 +41,8 @@ class CvxpyBackend:
         objective = problem.q @ x
         if problem.P is not None:
             objective = objective + 0.5 * cp.quad_form(x, cp.psd_wrap(problem.P))
-        prob = cp.Problem(cp.Minimize(objective), [problem.A @ x <= problem.b])
+        rows = problem.A @ x <= problem.b
+        prob = cp.Problem(cp.Minimize(objective), [rows])
         try:
             prob.solve(solver=self._inner)
         except cp.error.SolverError as exc:
@@ -57,6 +58,9 @@ class CvxpyBackend:
         stats = prob.solver_stats
         iterations = int(stats.num_iters or 0) if stats is not None else 0
         solve_time = float(stats.solve_time or 0.0) if stats is not None else 0.0
+        duals = None
+        if value is not None and rows.dual_value is not None:
+            duals = np.asarray(rows.dual_value, dtype=float).reshape(-1)
         return RawResult(status, value if status.has_solution else None,
                          float(prob.value) if value is not None else float("nan"),
-                         iterations, max(elapsed - solve_time, 0.0), solve_time)
+                         iterations, max(elapsed - solve_time, 0.0), solve_time, duals)

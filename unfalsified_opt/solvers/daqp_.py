@@ -60,4 +60,5 @@ class DaqpBackend:
         return RawResult(
             status=status, x=x, objective=float(objective), iterations=int(info["iterations"]),
             setup_time=float(info["setup_time"]), solve_time=float(info["solve_time"]) or elapsed,
+            duals=np.asarray(info["lam"], dtype=float) if x is not None else None,
         )

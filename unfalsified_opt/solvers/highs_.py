@@ -50,5 +50,8 @@ class HighsBackend:
         if x is None and status.has_solution:
             status = Status.SOLVER_ERROR
         iterations = int(getattr(res, "nit", 0) or 0)
+        duals = None
+        if x is not None and getattr(res, "ineqlin", None) is not None:
+            duals = -np.asarray(res.ineqlin.marginals, dtype=float)  # scipy reports ∂f/∂b ≤ 0
         return RawResult(status, x, float(res.fun) if x is not None else float("nan"),
-                         iterations, 0.0, elapsed)
+                         iterations, 0.0, elapsed, duals)
