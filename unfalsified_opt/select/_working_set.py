@@ -20,7 +20,7 @@ rows already in the working set are, which means the backend's own tolerance is 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -44,10 +44,18 @@ class Outcome:
     solve_time: float = 0.0
     iterations: int = 0
     objective: float = float("nan")
+    backends: list[str] = field(default_factory=list)
+    """The backend that answered each round (a fallback chain may change it)."""
     A: np.ndarray | None = None
     b: np.ndarray | None = None
     duals: np.ndarray | None = None
     """The last subproblem (fixed rows first, right-hand sides unclipped) and its multipliers."""
+
+
+def answered_by(*outcomes: Outcome) -> str:
+    """The backends that answered, in order of first use: ``daqp``, ``daqp+clarabel``, ..."""
+    names = dict.fromkeys(name for o in outcomes for name in o.backends)
+    return "+".join(names) if names else "none"
 
 
 def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
@@ -90,6 +98,7 @@ def solve(
         b = np.concatenate([fixed_used, rows_b(ws)]) if ws.size else fixed_used
         raw = backend.solve(ConvexProblem(q=q, A=A, b=b, P=P))
         out.n_solves += 1
+        out.backends.append(raw.backend or backend.name)
         out.setup_time += raw.setup_time
         out.solve_time += raw.solve_time
         out.iterations += raw.iterations

@@ -64,14 +64,13 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
         violation=stage1_violation, working_set=start_ws, tol=tol,
     )
     timing = [out1]
-    name = backend.name
     if out1.status == Status.INFEASIBLE or (out1.x is not None and sigma * out1.x[n] < -tol):
         bound = -np.inf if out1.x is None else float(sigma * out1.x[n])
-        return _result(Status.INFEASIBLE, None, bound, name, timing, out1.working_set, started,
+        return _result(Status.INFEASIBLE, None, bound, timing, out1.working_set, started,
                        message="the set is empty")
     if out1.x is None:
-        return _result(out1.status, None, float("nan"), name, timing, out1.working_set, started,
-                       message=f"{name} returned {out1.status}")
+        return _result(out1.status, None, float("nan"), timing, out1.working_set, started,
+                       message=f"{ws.answered_by(out1)} returned {out1.status}")
     theta = centre + sigma * out1.x[:n]
     slack = last["slack"]
     delta_star = float(sigma * out1.x[n])
@@ -96,8 +95,6 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
             violation=stage2_violation, working_set=final_ws, tol=tol,
         )
         timing.append(out2)
-        if qp is not backend:
-            name = f"{backend.name}+{qp.name}"
         if out2.x is not None and out2.status.has_solution:
             theta, slack = last2["theta"], last2["slack"]
             final_ws = out2.working_set
@@ -108,7 +105,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     certified = violation <= tol
     if not certified:
         status = Status.OPTIMAL_INACCURATE
-    return _result(status, theta, radius, name, timing, ws.trim(final_ws, slack), started,
+    return _result(status, theta, radius, timing, ws.trim(final_ws, slack), started,
                    certified=certified, max_violation=violation)
 
 
@@ -121,10 +118,11 @@ def certified_radius(theta, slack, kappa, lower, upper) -> tuple[float, float]:
     return radius, worst
 
 
-def _result(status, theta, figure, solver, outcomes, working_set, started, *, certified=False,
+def _result(status, theta, figure, outcomes, working_set, started, *, certified=False,
             max_violation=float("nan"), message="") -> Solution:
     return Solution(
-        status=status, theta=theta, figure=float(figure), figure_name="radius", solver=solver,
+        status=status, theta=theta, figure=float(figure), figure_name="radius",
+        solver=ws.answered_by(*outcomes),
         setup_time=sum(o.setup_time for o in outcomes),
         solve_time=sum(o.solve_time for o in outcomes),
         iterations=sum(o.iterations for o in outcomes), certified=certified,

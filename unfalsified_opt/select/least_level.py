@@ -53,11 +53,12 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
                                                  -(gamma_s / sigma) * rows.w[idx, None]]),
                    rows_b=lambda idx: -(excess_c[idx] + hard_margin[idx]) / sigma,
                    violation=violation, working_set=start_ws, tol=tol)
-    common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
+    common = dict(solver=ws.answered_by(out), setup_time=out.setup_time, solve_time=out.solve_time,
                   iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:
         message = ("the hard (non-relaxable) rows and the box are inconsistent"
-                   if out.status == Status.INFEASIBLE else f"{backend.name} returned {out.status}")
+                   if out.status == Status.INFEASIBLE
+                   else f"{ws.answered_by(out)} returned {out.status}")
         return Solution(out.status, None, float("nan"), "level", message=message,
                         working_set=out.working_set, total_time=time.perf_counter() - started,
                         **common)

@@ -38,12 +38,12 @@ def project(S, theta, *, solver=None, margin=1e-7, tol=1e-8) -> Solution:
                    rows_A=lambda idx: rows.G[idx],
                    rows_b=lambda idx: (slack0[idx] - rows.kappa[idx] * margin) / sigma,
                    violation=violation, working_set=start_ws, tol=tol)
-    common = dict(solver=backend.name, setup_time=out.setup_time, solve_time=out.solve_time,
+    common = dict(solver=ws.answered_by(out), setup_time=out.setup_time, solve_time=out.solve_time,
                   iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:
         return Solution(out.status, None, float("nan"), "distance", working_set=out.working_set,
                         total_time=time.perf_counter() - started,
-                        message=f"{backend.name} returned {out.status}", **common)
+                        message=f"{ws.answered_by(out)} returned {out.status}", **common)
     theta_out = last["theta"]
     row_worst = float(-np.min(last["slack"])) if last["slack"].size else 0.0
     worst = max(S.box_violation(theta_out), row_worst)

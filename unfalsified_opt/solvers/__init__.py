@@ -20,9 +20,10 @@ _REGISTRY: dict[str, tuple[str, str, str]] = {
     "cvxpy": ("unfalsified_opt.solvers.cvxpy_", "CvxpyBackend", "cvxpy"),
 }
 
-DEFAULT_SOLVER = "daqp"
-"""The working-set subproblems are small and dense, which is what DAQP is built for; Clarabel
-(interior point, conic) is the general-purpose path and the fallback for QPs."""
+DEFAULT_CHAIN = ("daqp", "clarabel")
+"""The default: DAQP, because the working-set subproblems are small and dense, which is what it
+is built for; Clarabel (interior point) when DAQP gives no definite answer (it can cycle on
+degenerate LPs). A name given explicitly selects that backend alone."""
 
 
 def available_solvers() -> list[str]:
@@ -32,8 +33,12 @@ def available_solvers() -> list[str]:
 
 
 def get_backend(name: str | None = None) -> Backend:
-    """A fresh backend instance by name (``None`` → the default)."""
-    name = DEFAULT_SOLVER if name is None else name
+    """A fresh backend instance by name; ``None`` gives the default fallback chain."""
+    if name is None:
+        from .fallback import FallbackChain
+
+        return FallbackChain([get_backend(n) for n in DEFAULT_CHAIN
+                              if importlib.util.find_spec(_REGISTRY[n][2]) is not None])
     if not isinstance(name, str) or name not in _REGISTRY:
         raise UnknownSolverError(
             f"unknown solver {name!r}; available: {', '.join(available_solvers())}"
@@ -47,5 +52,5 @@ def get_backend(name: str | None = None) -> Backend:
     return getattr(importlib.import_module(module_name), class_name)()
 
 
-__all__ = ["Backend", "ConvexProblem", "RawResult", "available_solvers", "get_backend",
-           "DEFAULT_SOLVER"]
+__all__ = ["DEFAULT_CHAIN", "Backend", "ConvexProblem", "RawResult", "available_solvers",
+           "get_backend"]

@@ -48,6 +48,8 @@ class RawResult:
     solve_time: float
     duals: np.ndarray | None = None
     """Multipliers y ≥ 0 of the rows A x ≤ b (q + Px + Aᵀy = 0 at the optimum), if reported."""
+    backend: str = ""
+    """Which backend answered (set by a fallback chain)."""
 
 
 class Backend(Protocol):

@@ -32,7 +32,7 @@ class DaqpBackend:
     name = "daqp"
     capabilities = frozenset({"lp", "qp"})
 
-    def __init__(self, tolerance: float = 1e-10, iter_limit: int = 10_000):
+    def __init__(self, tolerance: float = 1e-9, iter_limit: int = 10_000):
         import daqp
 
         self._solve = daqp.solve

@@ -1,0 +1,92 @@
+"""Solver registry, the default fallback chain, and how backend failures surface."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from unfalsified_opt import HalfspaceSet, SolverBackendError, Status, UnknownSolverError
+from unfalsified_opt.solvers import ConvexProblem, available_solvers, get_backend
+from unfalsified_opt.solvers.fallback import FallbackChain
+
+
+class BrokenBackend:
+    """Returns a solver error for everything (as DAQP does when it cycles)."""
+
+    name = "broken"
+    capabilities = frozenset({"lp", "qp"})
+
+    def solve(self, problem):
+        raw = get_backend("clarabel").solve(problem)
+        return dataclasses.replace(raw, status=Status.SOLVER_ERROR, x=None)
+
+
+class CrashingBackend:
+    name = "crashing"
+    capabilities = frozenset({"lp", "qp"})
+
+    def solve(self, problem):
+        raise SolverBackendError("crashing failed on purpose; try solver='clarabel'")
+
+
+def slab_set():
+    S = HalfspaceSet.box([0.0, 0.0], [10.0, 10.0])
+    S.add_slabs([[1.0, 0.0], [0.0, 1.0]], [5.0, 5.0], [1.0, 1.0])
+    return S
+
+
+def test_registry_lists_installed_backends_and_rejects_unknown_names():
+    names = available_solvers()
+    assert {"daqp", "clarabel", "highs", "cvxpy"} <= set(names)
+    with pytest.raises(UnknownSolverError, match="available: daqp, clarabel"):
+        get_backend("mosek-ish")
+
+
+def test_default_is_a_chain_from_daqp_to_clarabel():
+    chain = get_backend(None)
+    assert chain.name == "daqp→clarabel"
+    sol = slab_set().chebyshev_center()
+    assert sol.ok and sol.solver == "daqp"
+
+
+def test_chain_passes_an_undecided_problem_to_the_next_backend():
+    chain = FallbackChain([BrokenBackend(), get_backend("clarabel")])
+    sol = slab_set().chebyshev_center(chain, previous=[5.0, 5.0])
+    assert sol.ok and sol.solver == "clarabel"
+    assert sol.figure == pytest.approx(1.0, rel=2e-3)
+
+
+def test_chain_stops_at_a_proof_of_infeasibility():
+    calls = []
+
+    class Counting:
+        name = "counting"
+        capabilities = frozenset({"lp"})
+
+        def solve(self, problem):
+            calls.append(problem.kind)
+            return get_backend("clarabel").solve(problem)
+
+    chain = FallbackChain([get_backend("daqp"), Counting()])
+    infeasible = ConvexProblem(q=np.zeros(1), A=np.array([[1.0], [-1.0]]),
+                               b=np.array([-1.0, -1.0]))
+    assert chain.solve(infeasible).status == Status.INFEASIBLE
+    assert calls == []
+
+
+def test_a_lone_failing_backend_gives_an_uncertified_status_not_a_point():
+    sol = slab_set().chebyshev_center(BrokenBackend())
+    assert not sol.ok and sol.theta is None and sol.status == Status.SOLVER_ERROR
+    assert "broken returned solver_error" in sol.message
+
+
+def test_a_crashing_backend_raises_an_error_naming_another():
+    with pytest.raises(SolverBackendError, match="try solver='clarabel'"):
+        slab_set().chebyshev_center(CrashingBackend())
+
+
+def test_lp_only_backend_hands_the_tie_break_qp_to_clarabel():
+    sol = slab_set().chebyshev_center("highs", previous=[5.0, 5.0])
+    assert sol.ok and sol.solver == "highs+clarabel"
