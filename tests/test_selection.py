@@ -692,7 +692,8 @@ def test_rules_delegate_to_the_set():
                                   S.chebyshev_center(previous=previous).theta)
     projected = ProjectionRule().select(S, np.array([8.0, 3.0]), None)
     np.testing.assert_allclose(projected.theta, [6.0 - 1e-7, 3.0], rtol=0, atol=1e-9)
-    assert make_rule("projection", solver="highs") == ProjectionRule(solver="highs")
+    made = make_rule("projection", solver="highs")
+    assert isinstance(made, ProjectionRule) and made.solver.name == "highs"  # resolved once
     with pytest.raises(InvalidInputError, match="unknown selection rule 'best'"):
         make_rule("best")
 

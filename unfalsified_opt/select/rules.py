@@ -21,7 +21,7 @@ class ChebyshevRule:
     """The centre of the largest inscribed ball (the monograph's eq. 3.120), ties broken
     toward the controller in the loop."""
 
-    solver: str | None = None
+    solver: object = None  # a backend name, instance, or None for the default chain
     tie_break: bool = True
     strategy: str = "working_set"
     name: str = "chebyshev"
@@ -38,7 +38,7 @@ class DeepProjectionRule:
     (depth → 0). It moves the controller as little as possible while keeping it well inside
     the set, so that the next datum does not falsify it at once."""
 
-    solver: str | None = None
+    solver: object = None  # a backend name, instance, or None for the default chain
     depth: float = 0.5
     name: str = "deep_projection"
 
@@ -51,7 +51,7 @@ class DeepProjectionRule:
 class ProjectionRule:
     """The point of the set nearest the falsified controller (minimal change)."""
 
-    solver: str | None = None
+    solver: object = None  # a backend name, instance, or None for the default chain
     margin: float = 1e-7
     name: str = "projection"
 
@@ -63,10 +63,14 @@ RULES = {"chebyshev": ChebyshevRule, "deep_projection": DeepProjectionRule,
          "projection": ProjectionRule}
 
 
-def make_rule(name: str, solver: str | None = None, **options) -> SelectionRule:
-    """A rule by name; ``options`` are its fields (e.g. ``depth`` for deep_projection)."""
+def make_rule(name: str, solver=None, **options) -> SelectionRule:
+    """A rule by name; ``options`` are its fields (e.g. ``depth`` for deep_projection).
+
+    The backend is resolved here, once, so that events do not pay for building it (and the
+    first event does not pay for importing it)."""
     from ..errors import InvalidInputError
+    from ._common import resolve_backend
 
     if name not in RULES:
         raise InvalidInputError(f"unknown selection rule {name!r}; choose from {sorted(RULES)}")
-    return RULES[name](solver=solver, **options)
+    return RULES[name](solver=resolve_backend(solver), **options)
