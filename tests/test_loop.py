@@ -148,3 +148,12 @@ def test_bad_configuration_is_rejected(kwargs):
 def test_theta0_of_the_wrong_length_is_rejected():
     with pytest.raises(InvalidInputError, match="length 1"):
         Supervisor(line_set(), [0.0, 1.0], SupervisorConfig())
+
+
+def test_reset_policy_keeps_the_latest_half_space_sample_too():
+    sup = Supervisor(line_set(), [0.0], SupervisorConfig(empty_policy="reset"))
+    sup.observe_halfspaces(0.0, [[1.0]], [1.0])  # θ ≤ 1
+    sup.observe_halfspaces(1.0, [[-1.0]], [-3.0])  # θ ≥ 3: empty together
+    assert [e.kind for e in sup.events] == ["empty", "reset"]
+    assert sup.set.n_constraints == 1
+    assert sup.candidate[0] >= 3.0

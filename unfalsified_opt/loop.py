@@ -120,13 +120,13 @@ class Supervisor:
         """Stream one sample's slabs |Aθ − b| ≤ width; returns True when it falsified."""
         start = self._retighten(t)
         self.set.add_slabs(A, b, width, t=t, tag=tag)
-        self._last_sample = (A, b, width, tag)
+        self._last_sample = (self.set.add_slabs, (A, b, width), tag)
         return self._check(t, start)
 
     def observe_halfspaces(self, t: float, G, h, tag=None) -> bool:
         start = self._retighten(t)
         self.set.add_halfspaces(G, h, t=t, tag=tag)
-        self._last_sample = None
+        self._last_sample = (self.set.add_halfspaces, (G, h), tag)
         return self._check(t, start)
 
     def reset_data(self, t: float) -> None:
@@ -189,9 +189,9 @@ class Supervisor:
         if policy == "reset":
             self.set.reset()
             self._hint = None
-            if self._last_sample is not None:
-                A, b, width, tag = self._last_sample
-                self.set.add_slabs(A, b, width, t=t, tag=tag)
+            if self._last_sample is not None:  # the sample that emptied the set stays
+                add, data, tag = self._last_sample
+                add(*data, t=t, tag=tag)
             sol = self.config.rule.select(self.set, self.candidate, None)
             if sol.ok:
                 self._accept(t, "reset", sol)

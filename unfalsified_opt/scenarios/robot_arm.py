@@ -116,6 +116,7 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
     limit = float(sim["divergence_error"])
 
     def rhs(t, x, u, theta):
+        """Plant and actuator: x = (q, q̇, actuator output); pure, evaluated at RK4 stages."""
         d0 = amp_d[0] * math.sin(w_d[0] * t)
         d1 = amp_d[1] * math.sin(w_d[1] * t)
         if tau > 0.0:
@@ -155,6 +156,8 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
             delay=float(cfg["delay"]), relax_margin=float(cfg["relax_margin"]),
             relax_selection=cfg["relax_selection"], window=float(cfg["window"])))
         reset_steps = int(round(float(cfg["reset_period"]) / dt))
+        if reset_steps < 1:
+            raise InvalidInputError("unfalsified.reset_period must be at least one sample")
         d_bar = np.asarray(cfg["d_bar"], dtype=float)
         tags = np.array([0, 1])
     elif case.controller == "slotine_li":
@@ -177,9 +180,8 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
             theta_hat = supervisor.active_theta(t)
             u = computed_torque(theta_hat, q, qdot, q_ref[:, k], qdot_ref[:, k],
                                 qddot_ref[:, k], lam)
-            acting = x[4:6] if tau > 0.0 else u
-            disturbance = amp_d * np.sin(w_d * t)
-            qddot = forward_dynamics(theta_true, q, qdot, acting + disturbance)
+            # the accelerometer: the plant's q̈ at t_k with the torque acting at t_k
+            qddot = rhs(t, x, u, theta_true)[2:4]
             supervisor.observe_slabs(t, regressor(q, qdot, qddot), u, d_bar, tag=tags)
         else:
             u, theta_next = slotine_li_step(gains, theta_hat, q, qdot, q_ref[:, k],
