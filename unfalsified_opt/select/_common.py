@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 from ..errors import UnknownSolverError
@@ -22,12 +24,17 @@ def qp_backend(backend: Backend) -> Backend:
     return backend if "qp" in backend.capabilities else get_backend("clarabel")
 
 
+@functools.lru_cache(maxsize=32)
+def _box_matrix(n: int) -> np.ndarray:
+    A = np.vstack([np.eye(n), -np.eye(n)])
+    A.flags.writeable = False
+    return A
+
+
 def box_rows(centre, lower, upper, sigma):
     """Rows [I; −I] u ≤ [(upper − c)/σ; (c − lower)/σ] of the box in coordinates θ = c + σu."""
-    n = centre.shape[0]
-    A = np.vstack([np.eye(n), -np.eye(n)])
     b = np.concatenate([(upper - centre) / sigma, (centre - lower) / sigma])
-    return A, b
+    return _box_matrix(centre.shape[0]), b
 
 
 def scale_of(slacks: np.ndarray, span: np.ndarray) -> float:

@@ -110,7 +110,7 @@ def solve(
         if not raw.status.has_solution:
             out.x = None
             return out
-        out.x = raw.x if P is None else polish_qp(P, q, A, b, raw.x)
+        out.x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
         out.objective = raw.objective
         out.A, out.duals = A, raw.duals
         out.b = np.concatenate([fixed_b, b[fixed_b.shape[0]:]])

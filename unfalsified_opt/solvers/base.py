@@ -50,6 +50,8 @@ class RawResult:
     """Multipliers y ≥ 0 of the rows A x ≤ b (q + Px + Aᵀy = 0 at the optimum), if reported."""
     backend: str = ""
     """Which backend answered (set by a fallback chain)."""
+    vertex: bool = False
+    """True for active-set answers, which satisfy their active rows exactly (no polishing)."""
 
 
 class Backend(Protocol):

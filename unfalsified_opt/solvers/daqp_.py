@@ -40,13 +40,11 @@ class DaqpBackend:
 
     def solve(self, problem: ConvexProblem) -> RawResult:
         k = problem.n_variables
-        H = np.zeros((k, k)) if problem.P is None else np.ascontiguousarray(problem.P, float)
+        H = np.zeros((k, k)) if problem.P is None else _buffer(problem.P)
         started = time.perf_counter()
         try:
             x, objective, flag, info = self._solve(
-                H, np.ascontiguousarray(problem.q, float),
-                np.ascontiguousarray(problem.A, float),
-                np.ascontiguousarray(problem.b, float), **self._settings)
+                H, _buffer(problem.q), _buffer(problem.A), _buffer(problem.b), **self._settings)
         except Exception as exc:
             raise SolverBackendError(
                 f"daqp failed on a {problem.kind} with {problem.n_rows} rows: {exc}. "
@@ -61,4 +59,10 @@ class DaqpBackend:
             status=status, x=x, objective=float(objective), iterations=int(info["iterations"]),
             setup_time=float(info["setup_time"]), solve_time=float(info["solve_time"]) or elapsed,
             duals=np.asarray(info["lam"], dtype=float) if x is not None else None,
+            vertex=status == Status.OPTIMAL,
         )
+
+
+def _buffer(a) -> np.ndarray:
+    """DAQP takes writable, C-contiguous float64 buffers; copy only when ``a`` is not one."""
+    return np.require(a, dtype=float, requirements=["C", "W"])
