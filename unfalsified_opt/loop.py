@@ -129,6 +129,13 @@ class Supervisor:
         self._last_sample = (self.set.add_halfspaces, (G, h), tag)
         return self._check(t, start)
 
+    def observe_quadratic(self, t: float, A, B, C, tag=None) -> bool:
+        """Stream one sample's quadratic constraints θᵀAθ − 2θᵀB + C ≤ 0 (a QuadraticSet)."""
+        start = self.set.n_constraints
+        self.set.add_quadratic(A, B, C, t=t, tag=tag)
+        self._last_sample = (self.set.add_quadratic, (A, B, C), tag)
+        return self._check(t, start)
+
     def reset_data(self, t: float) -> None:
         """Scheduled data reset: Θ = Θ₀, nominal level; the controller in the loop stays."""
         self.set.reset()
@@ -225,12 +232,13 @@ class Supervisor:
     def _log(self, t, kind, *, sol: Solution | None = None, figure=None, violation=float("nan"),
              tag=-1, theta=None) -> None:
         theta = self.candidate if theta is None else theta
+        level = getattr(self.set, "level", 1.0)  # sets without relaxable rows are at level 1
         if sol is not None:
             self.events.append(Event(
                 float(t), kind, self.set.n_constraints, float(sol.figure), sol.solver,
-                str(sol.status), sol.total_time, sol.n_solves, self.set.level, float(violation),
+                str(sol.status), sol.total_time, sol.n_solves, level, float(violation),
                 int(tag), np.array(theta, dtype=float)))
         else:
             self.events.append(Event(
                 float(t), kind, self.set.n_constraints, float(figure), "", "", 0.0, 0,
-                self.set.level, float(violation), int(tag), np.array(theta, dtype=float)))
+                level, float(violation), int(tag), np.array(theta, dtype=float)))

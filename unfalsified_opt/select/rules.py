@@ -59,8 +59,30 @@ class ProjectionRule:
         return S.project(previous, self.solver, margin=self.margin)
 
 
+@dataclass(frozen=True)
+class DeepestPointRule:
+    """The point of a QuadraticSet with the largest minimum normalised slack (SPEC §2.3)."""
+
+    solver: object = None  # a backend name, instance, or None for the default chain
+    name: str = "deepest"
+
+    def select(self, S, previous, hint) -> Solution:
+        return S.deepest_point(self.solver, previous=previous)
+
+
+@dataclass(frozen=True)
+class QuadraticProjectionRule:
+    """The point of a QuadraticSet nearest the falsified controller (minimal change)."""
+
+    solver: object = None
+    name: str = "quadratic_projection"
+
+    def select(self, S, previous, hint) -> Solution:
+        return S.project(previous, self.solver)
+
+
 RULES = {"chebyshev": ChebyshevRule, "deep_projection": DeepProjectionRule,
-         "projection": ProjectionRule}
+         "projection": ProjectionRule, "deepest": DeepestPointRule}
 
 
 def make_rule(name: str, solver=None, **options) -> SelectionRule:

@@ -1,0 +1,6 @@
+"""Signals: discrete LTI filters stepped a sample at a time, and running integrals."""
+
+from .lti import DiscreteFilter, discretize
+from .running import RunningGram
+
+__all__ = ["DiscreteFilter", "RunningGram", "discretize"]

@@ -1,0 +1,74 @@
+"""Discrete-time LTI filters from continuous systems by exact (zero-order-hold) discretisation.
+
+Accepts what a user would hand in: ``(num, den)`` polynomials, ``(A, B, C, D)`` matrices, a
+``scipy.signal`` LTI system, or
+a python-control ``TransferFunction`` / ``StateSpace`` (duck-typed, python-control is not a
+dependency). A filter can run several independent channels at once (one input column each).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.signal
+
+from ..errors import InvalidInputError
+
+
+def _state_space(system):
+    """(A, B, C, D) of a continuous SISO system in any of the accepted forms."""
+    if isinstance(system, tuple) and len(system) == 4:
+        return tuple(np.atleast_2d(np.asarray(m, dtype=float)) for m in system)
+    if isinstance(system, tuple) and len(system) == 2:
+        num, den = (np.atleast_1d(np.asarray(p, dtype=float)) for p in system)
+        if den.size == 0 or den[0] == 0:
+            raise InvalidInputError("the denominator must have a non-zero leading coefficient")
+        if num.size > den.size:
+            raise InvalidInputError("improper transfer function: numerator degree > denominator")
+        return scipy.signal.tf2ss(num, den)
+    if isinstance(system, scipy.signal.lti):
+        ss = system.to_ss()
+        return ss.A, ss.B, ss.C, ss.D
+    if all(hasattr(system, k) for k in ("A", "B", "C", "D")):  # python-control StateSpace
+        return (np.asarray(system.A, float), np.asarray(system.B, float),
+                np.asarray(system.C, float), np.asarray(system.D, float))
+    if hasattr(system, "num") and hasattr(system, "den"):  # python-control TransferFunction
+        num = np.asarray(system.num[0][0], float)
+        den = np.asarray(system.den[0][0], float)
+        return scipy.signal.tf2ss(num, den)
+    raise InvalidInputError(
+        f"cannot make a filter from {type(system).__name__}; give (num, den), (A, B, C, D), a "
+        "scipy.signal "
+        "LTI system, or a python-control TransferFunction/StateSpace")
+
+
+def discretize(system, dt: float):
+    """Exact ZOH discretisation (Ad, Bd, Cd, Dd) of a continuous SISO system."""
+    if not (np.isfinite(dt) and dt > 0):
+        raise InvalidInputError(f"dt must be positive, got {dt}")
+    A, B, C, D = _state_space(system)
+    if A.size == 0:  # a static gain
+        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.atleast_2d(D)
+    Ad, Bd, Cd, Dd, _ = scipy.signal.cont2discrete((A, B, C, D), dt, method="zoh")
+    return Ad, Bd, Cd, Dd
+
+
+class DiscreteFilter:
+    """y_k = C x_k + D u_k, x_{k+1} = A x_k + B u_k, for ``channels`` inputs at once.
+
+    ``step(u)`` takes the input of sample k (a scalar or one value per channel) and returns the
+    output of sample k; the state starts at zero.
+    """
+
+    def __init__(self, system, dt: float, channels: int = 1):
+        self.A, self.B, self.C, self.D = discretize(system, dt)
+        self.dt = float(dt)
+        self._x = np.zeros((self.A.shape[0], int(channels)))
+
+    def step(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float).reshape(1, -1)
+        y = self.C @ self._x + self.D @ u
+        self._x = self.A @ self._x + self.B @ u
+        return y[0]
+
+    def reset(self) -> None:
+        self._x[:] = 0.0
