@@ -90,3 +90,32 @@ def test_a_crashing_backend_raises_an_error_naming_another():
 def test_lp_only_backend_hands_the_tie_break_qp_to_clarabel():
     sol = slab_set().chebyshev_center("highs", previous=[5.0, 5.0])
     assert sol.ok and sol.solver == "highs+clarabel"
+
+
+def test_registry_has_osqp_with_a_recorded_fallback_and_routes_cvxpy():
+    assert "osqp" in available_solvers()
+    chain = get_backend("osqp")
+    assert chain.name == "osqp→clarabel" and "warm_start" in chain.capabilities
+    assert get_backend("cvxpy:CLARABEL").name == "cvxpy"
+    with pytest.raises(UnknownSolverError, match="cvxpy has no solver 'NOPE'"):
+        get_backend("cvxpy:nope")
+
+
+def test_qp_only_backend_hands_the_lp_stage_to_the_default_chain():
+    from unfalsified_opt.solvers.osqp_ import OsqpBackend
+
+    sol = slab_set().chebyshev_center(OsqpBackend(), previous=[5.0, 5.0])
+    assert sol.ok and sol.solver.startswith("daqp")
+
+
+def test_working_set_rounds_warm_start_highs_and_agree_with_cold():
+    from unfalsified_opt.solvers.highs_ import HighsBackend
+    from unfalsified_opt.testing.streams import slab_set as stream_set
+
+    S, *_ , theta_true = stream_set(np.random.default_rng(7), 4, 1000)
+    warm = S.chebyshev_center(HighsBackend(), previous=theta_true + 0.05, tie_break=False)
+    cold = S.chebyshev_center(HighsBackend(warm_start=False), previous=theta_true + 0.05,
+                              tie_break=False)
+    assert warm.ok and cold.ok and warm.n_solves == cold.n_solves > 1
+    assert warm.figure == pytest.approx(cold.figure, rel=1e-9)
+    assert warm.iterations < cold.iterations

@@ -24,6 +24,12 @@ def qp_backend(backend: Backend) -> Backend:
     return backend if "qp" in backend.capabilities else get_backend("clarabel")
 
 
+def lp_backend(backend: Backend) -> Backend:
+    """The backend itself if it solves LPs, else the default chain (a QP-only backend such as
+    OSQP still answers the QP stages)."""
+    return backend if "lp" in backend.capabilities else get_backend(None)
+
+
 @functools.lru_cache(maxsize=32)
 def _box_matrix(n: int) -> np.ndarray:
     A = np.vstack([np.eye(n), -np.eye(n)])

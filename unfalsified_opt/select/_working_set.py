@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..solution import Status
-from ..solvers import Backend, ConvexProblem
+from ..solvers import Backend, ConvexProblem, WarmStart, accepts_warm_start
 
 INITIAL_SIZE = 32
 MAX_ADD = 16
@@ -91,12 +91,16 @@ def solve(
     ws = np.asarray(working_set, dtype=np.int64)
     out = Outcome(Status.SOLVER_ERROR, None, ws, False)
     trust = TRUST
+    warm_capable = accepts_warm_start(backend)
+    warm = None
+    n_fixed = fixed_A.shape[0]
     for _ in range(max_rounds):
         clipped = fixed_b > trust
         fixed_used = np.minimum(fixed_b, trust)
         A = np.vstack([fixed_A, rows_A(ws)]) if ws.size else fixed_A
         b = np.concatenate([fixed_used, rows_b(ws)]) if ws.size else fixed_used
-        raw = backend.solve(ConvexProblem(q=q, A=A, b=b, P=P))
+        problem = ConvexProblem(q=q, A=A, b=b, P=P)
+        raw = backend.solve(problem, warm=warm) if warm is not None else backend.solve(problem)
         out.n_solves += 1
         out.backends.append(raw.backend or backend.name)
         out.setup_time += raw.setup_time
@@ -117,6 +121,8 @@ def solve(
         if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
                                       <= 1e-6 * trust):
             trust *= 100.0
+            if warm_capable:
+                warm = _warm_start(raw, n_fixed, ws, ws)
             continue
         v = violation(out.x)
         violated = np.flatnonzero(v > tol)
@@ -129,9 +135,23 @@ def solve(
             return out
         if fresh.size > max_add:
             fresh = fresh[np.argpartition(-v[fresh], max_add)[:max_add]]
-        ws = np.union1d(ws, fresh)
+        grown = np.union1d(ws, fresh)
+        if warm_capable:
+            warm = _warm_start(raw, n_fixed, ws, grown)
+        ws = grown
     out.status = Status.ITERATION_LIMIT
     return out
+
+
+def _warm_start(raw, n_fixed: int, old_ws: np.ndarray, new_ws: np.ndarray) -> WarmStart | None:
+    """The previous round's answer, with each row of the next subproblem mapped to its row in
+    the previous one (fixed rows first, then the working set in sorted order)."""
+    if raw.x is None:
+        return None
+    row_map = np.full(n_fixed + new_ws.size, -1, dtype=np.int64)
+    row_map[:n_fixed] = np.arange(n_fixed)
+    row_map[n_fixed + np.searchsorted(new_ws, old_ws)] = n_fixed + np.arange(old_ws.size)
+    return WarmStart(x=raw.x, row_map=row_map, duals=raw.duals, state=raw.state)
 
 
 def polish_qp(P, q, A, b, x):

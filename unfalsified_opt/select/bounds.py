@@ -15,7 +15,7 @@ import numpy as np
 from ..sets.halfspace import BoundingBox
 from ..solution import Status
 from . import _working_set as ws
-from ._common import box_rows, resolve_backend, scale_of
+from ._common import box_rows, lp_backend, resolve_backend, scale_of
 
 PAD = 1e-12
 """Relative padding for the floating-point rounding of the bound's own arithmetic."""
@@ -31,7 +31,7 @@ def dual_bound(q, A, b, duals, lo, hi) -> float:
 
 def bounding_box(S, *, solver=None, tol=1e-8, enlarge=0.0) -> BoundingBox:
     started = time.perf_counter()
-    backend = resolve_backend(solver)
+    backend = lp_backend(resolve_backend(solver))
     rows = S._arrays()
     n = S.n
     lower, upper = S.lower - enlarge, S.upper + enlarge

@@ -21,7 +21,7 @@ from .._validate import theta_vector
 from ..errors import InvalidInputError
 from ..solution import Solution, Status
 from . import _working_set as ws
-from ._common import box_rows, qp_backend, resolve_backend, scale_of
+from ._common import box_rows, lp_backend, qp_backend, resolve_backend, scale_of
 
 TIE_BREAK_DEPTH = 1.0 - 1e-3
 """β: the tie-broken centre keeps at least this fraction of the maximal radius."""
@@ -57,7 +57,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     q1 = np.zeros(n + 1)
     q1[n] = -1.0
     out1 = ws.solve(
-        backend, q=q1, P=None,
+        lp_backend(backend), q=q1, P=None,
         fixed_A=np.hstack([box_A, np.ones((2 * n, 1))]), fixed_b=box_b,
         rows_A=lambda idx: np.hstack([rows.G[idx], rows.kappa[idx, None]]),
         rows_b=lambda idx: slack_c[idx] / sigma,

@@ -13,7 +13,7 @@ import numpy as np
 from .._validate import theta_vector
 from ..solution import Solution, Status
 from . import _working_set as ws
-from ._common import box_rows, resolve_backend, scale_of
+from ._common import box_rows, lp_backend, resolve_backend, scale_of
 
 HARD_MARGIN = 1e-7
 """Distance by which the hard rows and the box are tightened in the LP, so that its vertex
@@ -48,7 +48,7 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
 
     q = np.zeros(n + 1)
     q[n] = 1.0
-    out = ws.solve(backend, q=q, P=None, fixed_A=fixed_A, fixed_b=fixed_b,
+    out = ws.solve(lp_backend(backend), q=q, P=None, fixed_A=fixed_A, fixed_b=fixed_b,
                    rows_A=lambda idx: np.hstack([rows.G[idx],
                                                  -(gamma_s / sigma) * rows.w[idx, None]]),
                    rows_b=lambda idx: -(excess_c[idx] + hard_margin[idx]) / sigma,

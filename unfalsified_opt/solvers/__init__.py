@@ -1,7 +1,8 @@
 """Solver backends behind one protocol, found by name in a small registry.
 
 Adding a backend is one file and one entry in ``_REGISTRY``. Availability is detected with
-``importlib.util.find_spec`` so listing backends imports no heavy module.
+``importlib.util.find_spec`` so listing backends imports no heavy module. ``"cvxpy:NAME"``
+routes through cvxpy to any solver cvxpy has installed (``"cvxpy"`` alone uses Clarabel).
 """
 
 from __future__ import annotations
@@ -10,13 +11,14 @@ import importlib
 import importlib.util
 
 from ..errors import UnknownSolverError
-from .base import Backend, ConvexProblem, RawResult
+from .base import Backend, ConvexProblem, RawResult, WarmStart, accepts_warm_start
 
-# name -> (module, class, package that must be importable)
+# name -> (module, class or factory, package that must be importable)
 _REGISTRY: dict[str, tuple[str, str, str]] = {
     "daqp": ("unfalsified_opt.solvers.daqp_", "DaqpBackend", "daqp"),
     "clarabel": ("unfalsified_opt.solvers.clarabel_", "ClarabelBackend", "clarabel"),
-    "highs": ("unfalsified_opt.solvers.highs_", "HighsBackend", "scipy"),
+    "highs": ("unfalsified_opt.solvers.highs_", "HighsBackend", "highspy"),
+    "osqp": ("unfalsified_opt.solvers.osqp_", "with_clarabel_fallback", "osqp"),
     "cvxpy": ("unfalsified_opt.solvers.cvxpy_", "CvxpyBackend", "cvxpy"),
 }
 
@@ -39,6 +41,9 @@ def get_backend(name: str | None = None) -> Backend:
 
         return FallbackChain([get_backend(n) for n in DEFAULT_CHAIN
                               if importlib.util.find_spec(_REGISTRY[n][2]) is not None])
+    routed = None
+    if isinstance(name, str) and name.startswith("cvxpy:"):
+        name, routed = "cvxpy", name.partition(":")[2]
     if not isinstance(name, str) or name not in _REGISTRY:
         raise UnknownSolverError(
             f"unknown solver {name!r}; available: {', '.join(available_solvers())}"
@@ -49,8 +54,9 @@ def get_backend(name: str | None = None) -> Backend:
             f"solver {name!r} needs the package {package!r}, which is not installed; "
             f"available: {', '.join(available_solvers())}"
         )
-    return getattr(importlib.import_module(module_name), class_name)()
+    backend_class = getattr(importlib.import_module(module_name), class_name)
+    return backend_class() if routed is None else backend_class(inner_solver=routed)
 
 
-__all__ = ["DEFAULT_CHAIN", "Backend", "ConvexProblem", "RawResult", "available_solvers",
-           "get_backend"]
+__all__ = ["DEFAULT_CHAIN", "Backend", "ConvexProblem", "RawResult", "WarmStart",
+           "accepts_warm_start", "available_solvers", "get_backend"]

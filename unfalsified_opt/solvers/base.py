@@ -6,6 +6,13 @@ Every selection rule reduces to a small dense problem
 
 (``P`` absent for an LP). The working-set strategy keeps these problems small (tens of rows),
 so dense storage is the right choice; backends convert to their native format.
+
+The protocol (``Backend``): a ``name``, ``capabilities`` (a subset of ``{"lp", "qp",
+"warm_start"}``) and ``solve(problem)``. Backends with ``"warm_start"`` also accept
+``solve(problem, warm=WarmStart(...))``: the previous answer of a related problem (the previous
+round of constraint generation, which has the same variables and a superset of the rows). Every
+backend maps its native status codes onto :class:`~unfalsified_opt.solution.Status` with a
+table in its own file; a code missing from the table becomes ``solver_error``.
 """
 
 from __future__ import annotations
@@ -52,12 +59,45 @@ class RawResult:
     """Which backend answered (set by a fallback chain)."""
     vertex: bool = False
     """True for active-set answers, which satisfy their active rows exactly (no polishing)."""
+    state: object = None
+    """Backend-owned handle for a warm start (e.g. a HiGHS model to add rows to), or None.
+    It is handed back through :class:`WarmStart` and may be consumed (mutated) by that call."""
+
+
+@dataclass(frozen=True)
+class WarmStart:
+    """The previous answer, handed to a backend with the ``"warm_start"`` capability.
+
+    ``row_map[i]`` is the index in the previous problem of row i of the new one, or −1 for a
+    row that is new. ``duals`` are the previous problem's multipliers (in its row order).
+    A backend that cannot use some part (a foreign ``state``, a dropped row, a changed
+    objective) falls back to what it can use, down to a cold start: a warm start changes the
+    work done, never the answer beyond the solver's tolerance (the conformance kit checks it).
+    """
+
+    x: np.ndarray
+    row_map: np.ndarray
+    duals: np.ndarray | None = None
+    state: object = None
+
+    def mapped_duals(self, n_rows: int) -> np.ndarray | None:
+        """The previous multipliers in the new row order (0 for new rows), if any."""
+        if self.duals is None or self.row_map.shape[0] != n_rows:
+            return None
+        y = np.zeros(n_rows)
+        old = self.row_map >= 0
+        y[old] = self.duals[self.row_map[old]]
+        return y
 
 
 class Backend(Protocol):
     """What a solver adapter provides. One file per backend, one entry in the registry."""
 
     name: str
-    capabilities: frozenset[str]  # subset of {"lp", "qp"}
+    capabilities: frozenset[str]  # subset of {"lp", "qp", "warm_start"}
 
     def solve(self, problem: ConvexProblem) -> RawResult: ...
+
+
+def accepts_warm_start(backend) -> bool:
+    return "warm_start" in backend.capabilities

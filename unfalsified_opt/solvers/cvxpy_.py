@@ -16,14 +16,25 @@ from .base import ConvexProblem, RawResult
 
 
 class CvxpyBackend:
-    name = "cvxpy"
     capabilities = frozenset({"lp", "qp"})
 
     def __init__(self, inner_solver: str = "CLARABEL"):
         import cvxpy
 
+        from ..errors import UnknownSolverError
+
+        inner_solver = inner_solver.upper()
+        if inner_solver not in cvxpy.installed_solvers():
+            raise UnknownSolverError(
+                f"cvxpy has no solver {inner_solver!r}; installed in cvxpy: "
+                f"{', '.join(cvxpy.installed_solvers())} (use e.g. solver='cvxpy:OSQP')")
         self._cp = cvxpy
         self._inner = inner_solver
+        # The direct Clarabel backend's tolerances, so that the two paths agree to 1e-9; other
+        # routed solvers run with cvxpy's defaults for them.
+        self._options = ({"tol_gap_abs": 1e-9, "tol_gap_rel": 1e-9, "tol_feas": 1e-9}
+                         if inner_solver == "CLARABEL" else {})
+        self.name = "cvxpy" if inner_solver == "CLARABEL" else f"cvxpy:{inner_solver}"
         self._status = {
             cvxpy.OPTIMAL: Status.OPTIMAL,
             cvxpy.OPTIMAL_INACCURATE: Status.OPTIMAL_INACCURATE,
@@ -32,6 +43,7 @@ class CvxpyBackend:
             cvxpy.UNBOUNDED: Status.UNBOUNDED,
             cvxpy.UNBOUNDED_INACCURATE: Status.UNBOUNDED,
             cvxpy.USER_LIMIT: Status.ITERATION_LIMIT,
+            # cvxpy.SOLVER_ERROR and anything new: solver_error (the .get default below)
         }
 
     def solve(self, problem: ConvexProblem) -> RawResult:
@@ -44,7 +56,7 @@ class CvxpyBackend:
         rows = problem.A @ x <= problem.b
         prob = cp.Problem(cp.Minimize(objective), [rows])
         try:
-            prob.solve(solver=self._inner)
+            prob.solve(solver=self._inner, **self._options)
         except cp.error.SolverError as exc:
             raise SolverBackendError(
                 f"cvxpy with {self._inner} failed on a {problem.kind} with {problem.n_rows} rows: "
