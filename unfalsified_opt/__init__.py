@@ -14,7 +14,14 @@ from .errors import (
     UnknownSolverError,
 )
 from .select import ChebyshevRule, ProjectionRule
-from .sets import DEFAULT_TOL, BoundingBox, HalfspaceSet, Violation
+from .sets import (
+    DEFAULT_TOL,
+    BoundingBox,
+    HalfspaceSet,
+    QuadraticSet,
+    QuadraticViolation,
+    Violation,
+)
 from .solution import Solution, Status
 from .solvers import available_solvers
 
@@ -32,6 +39,8 @@ __all__ = [
     "InvalidInputError",
     "ProjectionRule",
     "PruningError",
+    "QuadraticSet",
+    "QuadraticViolation",
     "Solution",
     "SolverBackendError",
     "Status",

@@ -60,3 +60,22 @@ def per_row(value, name: str, m: int, default: float | None = None) -> np.ndarra
 
 def theta_vector(theta, n: int) -> np.ndarray:
     return finite_vector(theta, "theta", length=n)
+
+
+def time_stamps(t, m: int) -> np.ndarray:
+    """One time stamp per row: ``None`` (NaN: unstamped), a scalar, or a length-m array."""
+    if t is None:
+        return np.full(m, np.nan)
+    return per_row(t, "t", m)
+
+
+def integer_tags(tag, m: int) -> np.ndarray:
+    """One integer tag per row: ``None`` (−1), an integer, or a length-m integer array."""
+    if tag is None:
+        return np.full(m, -1, dtype=np.int64)
+    if isinstance(tag, np.ndarray) and tag.dtype.kind in "iu" and tag.shape == (m,):
+        return tag
+    arr = per_row(tag, "tag", m)
+    if (arr != np.round(arr)).any():
+        raise InvalidInputError("tag must hold integers")
+    return arr.astype(np.int64)

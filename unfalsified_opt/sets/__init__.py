@@ -1,5 +1,7 @@
 """Set representations, one module each."""
 
 from .halfspace import DEFAULT_TOL, BoundingBox, HalfspaceSet, Rows, Violation
+from .quadratic import QuadraticRows, QuadraticSet, QuadraticViolation
 
-__all__ = ["DEFAULT_TOL", "BoundingBox", "HalfspaceSet", "Rows", "Violation"]
+__all__ = ["DEFAULT_TOL", "BoundingBox", "HalfspaceSet", "QuadraticRows", "QuadraticSet",
+           "QuadraticViolation", "Rows", "Violation"]

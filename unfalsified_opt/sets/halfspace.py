@@ -23,7 +23,14 @@ from pathlib import Path
 
 import numpy as np
 
-from .._validate import finite_matrix, finite_vector, per_row, theta_vector
+from .._validate import (
+    finite_matrix,
+    finite_vector,
+    integer_tags,
+    per_row,
+    theta_vector,
+    time_stamps,
+)
 from ..errors import InvalidInputError, PruningError
 from ..solution import Solution
 
@@ -235,19 +242,10 @@ class HalfspaceSet:
         return slice(start, stop)
 
     def _stamps(self, t, m: int) -> np.ndarray:
-        if t is None:
-            return np.full(m, np.nan)
-        return per_row(t, "t", m)
+        return time_stamps(t, m)
 
     def _tags(self, tag, m: int) -> np.ndarray:
-        if tag is None:
-            return np.full(m, -1, dtype=np.int64)
-        if isinstance(tag, np.ndarray) and tag.dtype.kind in "iu" and tag.shape == (m,):
-            return tag
-        arr = per_row(tag, "tag", m)
-        if (arr != np.round(arr)).any():
-            raise InvalidInputError("tag must hold integers")
-        return arr.astype(np.int64)
+        return integer_tags(tag, m)
 
     def _append(self, G, c, w, t, tag, prior: bool) -> slice:
         m = G.shape[0]

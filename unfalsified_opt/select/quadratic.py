@@ -1,0 +1,288 @@
+"""Selection on a QuadraticSet: deepest point and projection, certified.
+
+Both work in the set's scaled coordinates x = θ/d and combine two loops:
+
+* **Constraint generation** (as for polytopes, ``_working_set.py``): the convex subproblem is
+  posed on a working set of the rows tightest at the current point; at its solution every
+  stored row is evaluated exactly (one matrix–vector product) and violated rows join the
+  working set, until none does.
+* **Convex–concave procedure** for nonconvex rows: around the current point x_c a row
+  (x_c+δ)ᵀA(x_c+δ) + 2bᵀ(x_c+δ) + c = δᵀAδ + 2(Ax_c+b)ᵀδ + g(x_c) is replaced by the same with
+  A⁺ (A without its negative eigen-part) in place of A. Since −δᵀA⁻δ ≤ 0 this overestimates
+  the row everywhere and is exact at δ = 0: a convex inner restriction whose feasible points
+  are feasible for the exact row, and which contains x_c. Re-centring at each answer makes the
+  minimum slack non-decreasing (deepest point) or the distance non-increasing (projection).
+
+For convex rows A⁺ = A, the subproblem is the problem itself, and one pass is globally
+optimal. The subproblems are solved by the dense barrier method of ``_barrier.py``.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+import numpy as np
+
+from ..errors import SolverBackendError, UnknownSolverError
+from ..solution import Solution, Status
+from . import _barrier
+from ._working_set import MAX_ADD, initial_working_set, trim
+
+SOLVERS = ("newton",)
+"""Backends of the quadratic subproblems (the dense barrier method)."""
+
+MAX_CCP = 60
+MAX_ROUNDS = 50
+MAX_STARTS = 6
+REL_TOL = 1e-10
+"""Relative accuracy of each convex subproblem (barrier gap / magnitude of the slacks)."""
+INTERIOR = 1e-6
+"""A start point is pulled this fraction of the box width inside the box."""
+
+
+def _check_solver(solver) -> str:
+    if solver is None or solver == "newton":
+        return "newton"
+    raise UnknownSolverError(
+        f"unknown solver {solver!r} for quadratic sets; available: {', '.join(SOLVERS)}"
+    )
+
+
+@dataclass
+class _Stats:
+    n_solves: int = 0
+    iterations: int = 0
+    solve_time: float = 0.0
+
+
+class _Geometry:
+    """The set in scaled coordinates, with the exact all-row evaluation."""
+
+    def __init__(self, S):
+        self.S = S
+        self.d = S.scale
+        self.lo = S.lower / self.d
+        self.hi = S.upper / self.d
+        self.Q, self.kind = S._live()
+        self.flat = self.Q.reshape(self.Q.shape[0], (S.n + 1) ** 2)
+        self.m = self.Q.shape[0]
+        self.n = S.n
+        self._positive: dict[int, np.ndarray] = {}
+
+    def values(self, x):
+        phi = np.append(x, 1.0)
+        return self.flat @ np.outer(phi, phi).ravel()
+
+    def interior(self, x):
+        margin = INTERIOR * (self.hi - self.lo)
+        return np.clip(x, self.lo + margin, self.hi - margin)
+
+    def restricted(self, rows, x, vals):
+        """(P, q, r, restricted?) of the rows' convex restrictions around x (see the module)."""
+        A = self.Q[rows, :-1, :-1]
+        b = self.Q[rows, :-1, -1]
+        P = A.copy()
+        maybe = np.flatnonzero(self.kind[rows] >= 2)  # degenerate or nonconvex: may have λ < 0
+        modified = False
+        if maybe.size:
+            lam, V = np.linalg.eigh(A[maybe])
+            negative = np.minimum(lam, 0.0)
+            if np.any(negative < 0):
+                modified = True
+                P[maybe] = A[maybe] - np.einsum("kij,kj,klj->kil", V, negative, V)
+        q = np.einsum("kij,j->ki", A, x) + b
+        return P, q, vals[rows].copy(), modified
+
+
+def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
+    """Convex–concave procedure with constraint generation from x0 (strictly inside the box).
+
+    Returns (x, exact values at x, working set, proof) where ``proof`` is an upper bound on the
+    optimal slack valid for the whole set when every working row was used unrestricted
+    (convex), else None.
+    """
+    n = geo.n
+    x = x0
+    vals = geo.values(x)
+    ws = initial_working_set(-vals, hint)
+    slack = -float(np.max(vals))
+    proof = None
+    for _ in range(MAX_CCP):
+        for _ in range(MAX_ROUNDS):
+            P, q, r, modified = geo.restricted(ws, x, vals)
+            scale = max(float(np.max(np.abs(r))), 1e-300)
+            s0 = float(np.min(-r)) - 0.5 * scale
+            z0 = np.append(np.zeros(n), s0)
+            c = np.zeros(n + 1)
+            c[n] = -1.0
+            started = time.perf_counter()
+            out = _barrier.solve(c, None, P, q, r, np.ones(r.shape[0]), geo.lo - x, geo.hi - x,
+                                 z0, gap_tol=REL_TOL * scale, t0=(r.shape[0] + 2 * n) / scale)
+            stats.solve_time += time.perf_counter() - started
+            stats.n_solves += 1
+            stats.iterations += out.newton_steps
+            x_new = x + out.z[:n]
+            s_ws = float(out.z[n])
+            vals_new = geo.values(x_new)
+            short = -vals_new < s_ws - max(tol * 1e-3, 4.0 * out.gap)
+            fresh = np.setdiff1d(np.flatnonzero(short), ws, assume_unique=True)
+            if fresh.size == 0:
+                break
+            if fresh.size > MAX_ADD:
+                fresh = fresh[np.argpartition(vals_new[fresh], -MAX_ADD)[-MAX_ADD:]]
+            ws = np.union1d(ws, fresh)
+        if not modified:
+            proof = s_ws + 2.0 * out.gap
+        new_slack = -float(np.max(vals_new))
+        if new_slack < slack:  # round-off floor: the previous point is as good
+            break
+        gain = new_slack - slack
+        x, vals, slack = x_new, vals_new, new_slack
+        if not modified or gain <= 1e-9 * max(abs(slack), 1e-300):
+            break
+    return x, vals, ws, proof
+
+
+def _halton(k: int, n: int) -> np.ndarray:
+    """The k-th point of the n-dimensional Halton sequence in (0, 1)ⁿ: deterministic starts."""
+    primes = (2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37)
+    point = np.empty(n)
+    for j in range(n):
+        base, f, i, v = primes[j % len(primes)], 1.0, k, 0.0
+        while i > 0:
+            f /= base
+            v += f * (i % base)
+            i //= base
+        point[j] = v
+    return point
+
+
+def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8) -> Solution:
+    started = time.perf_counter()
+    name = _check_solver(solver)
+    geo = _Geometry(S)
+    centre = 0.5 * (geo.lo + geo.hi)
+    if geo.m == 0:
+        return Solution(Status.OPTIMAL, centre * geo.d, float("inf"), "slack", "none",
+                        certified=True, max_violation=0.0,
+                        total_time=time.perf_counter() - started)
+    starts = []
+    if previous is not None:
+        starts.append(geo.interior(np.asarray(previous, dtype=float) / geo.d))
+    starts.append(centre)
+    nonconvex = bool(np.any(geo.kind == 3))
+    if nonconvex:
+        starts += [geo.lo + (geo.hi - geo.lo) * _halton(k, geo.n) for k in range(1, MAX_STARTS)]
+    stats = _Stats()
+    best = None
+    for k, x0 in enumerate(starts):
+        x, vals, ws, proof = _deepest_from(geo, x0, working_set if k == 0 else None, stats, tol)
+        slack = -float(np.max(vals))
+        if best is None or slack > best[1]:
+            best = (x, slack, ws, proof)
+        if slack >= 0 or proof is not None:
+            break  # a certified point, or the global answer of a convex problem
+    x, slack, ws, proof = best
+    theta = x * geo.d
+    common = dict(solver=name, solve_time=stats.solve_time, iterations=stats.iterations,
+                  n_solves=stats.n_solves)
+    if slack < -tol:
+        bound = proof
+        if bound is None:
+            bound = _outer_proof(S)
+        if bound is not None and bound < 0:
+            return Solution(Status.INFEASIBLE, None, bound, "slack", working_set=ws,
+                            total_time=time.perf_counter() - started,
+                            message="empty: the minimum normalised slack is at most "
+                                    f"{bound:.3g} everywhere", **common)
+    worst = max(S.box_violation(theta), -slack)
+    certified = worst <= tol
+    status = Status.OPTIMAL if certified else Status.OPTIMAL_INACCURATE
+    message = ""
+    if nonconvex:
+        message = "local optimum of the convex–concave procedure (nonconvex rows)"
+    if not certified:
+        message = ("no point of the set found (best minimum slack "
+                   f"{slack:.3g}); emptiness not proven")
+    return Solution(status, theta, slack, "slack", certified=certified,
+                    max_violation=max(worst, 0.0), working_set=trim(ws, -geo.values(x)),
+                    total_time=time.perf_counter() - started, message=message, **common)
+
+
+def _outer_proof(S):
+    """The S-lemma bound (negative proves emptiness), or None when no SDP solver is usable."""
+    from .quadratic_bounds import outer_bound
+
+    try:
+        bound = outer_bound(S)
+    except (ImportError, SolverBackendError):
+        return None  # no proof available: the caller reports an honest non-optimal status
+    return -bound.certificate_margin if bound.empty else None
+
+
+def project(S, theta, *, solver=None, tol=1e-8) -> Solution:
+    started = time.perf_counter()
+    name = _check_solver(solver)
+    geo = _Geometry(S)
+    point = np.asarray(theta, dtype=float)
+    from .._validate import theta_vector
+
+    point = theta_vector(point, S.n)
+    if S.max_violation(point) <= 0:
+        return Solution(Status.OPTIMAL, point, 0.0, "distance", "none", certified=True,
+                        max_violation=0.0, total_time=time.perf_counter() - started)
+    deep = deepest_point(S, previous=point, tol=tol)
+    if deep.status == Status.INFEASIBLE:
+        return Solution(Status.INFEASIBLE, None, float("nan"), "distance", name,
+                        total_time=time.perf_counter() - started, message=deep.message)
+    if not deep.ok or deep.figure <= 0:
+        return Solution(Status.OPTIMAL_INACCURATE, None, float("nan"), "distance", name,
+                        total_time=time.perf_counter() - started,
+                        message="no strictly interior point found to start from")
+    n = geo.n
+    target = point / geo.d
+    x = deep.theta / geo.d
+    vals = geo.values(x)
+    ws = initial_working_set(-vals, deep.working_set)
+    stats = _Stats(n_solves=deep.n_solves, iterations=deep.iterations,
+                   solve_time=deep.solve_time)
+    distance2 = float(np.sum((x - target) ** 2))
+    for _ in range(MAX_CCP):
+        for _ in range(MAX_ROUNDS):
+            P, q, r, modified = geo.restricted(ws, x, vals)
+            # minimise ‖x + δ − target‖² = δᵀδ + 2(x − target)ᵀδ + const
+            c = 2.0 * (x - target)
+            H = 2.0 * np.eye(n)
+            started_solve = time.perf_counter()
+            out = _barrier.solve(c, H, P, q, r, None, geo.lo - x, geo.hi - x, np.zeros(n),
+                                 gap_tol=REL_TOL * max(distance2, 1e-300),
+                                 t0=(r.shape[0] + 2 * n) / max(distance2, 1e-300))
+            stats.solve_time += time.perf_counter() - started_solve
+            stats.n_solves += 1
+            stats.iterations += out.newton_steps
+            x_new = x + out.z
+            vals_new = geo.values(x_new)
+            fresh = np.setdiff1d(np.flatnonzero(vals_new >= 0), ws, assume_unique=True)
+            if fresh.size == 0:
+                break
+            if fresh.size > MAX_ADD:
+                fresh = fresh[np.argpartition(vals_new[fresh], -MAX_ADD)[-MAX_ADD:]]
+            ws = np.union1d(ws, fresh)
+        new_distance2 = float(np.sum((x_new - target) ** 2))
+        if np.max(vals_new) > 0 or new_distance2 > distance2:
+            break  # round-off floor: keep the last certified point
+        gain = distance2 - new_distance2
+        x, vals, distance2 = x_new, vals_new, new_distance2
+        if not modified or gain <= 1e-9 * distance2:
+            break
+    theta_out = x * geo.d
+    worst = S.max_violation(theta_out)
+    certified = worst <= tol
+    status = Status.OPTIMAL if certified else Status.OPTIMAL_INACCURATE
+    return Solution(status, theta_out, float(np.sqrt(distance2)), "distance", name,
+                    solve_time=stats.solve_time, iterations=stats.iterations,
+                    n_solves=stats.n_solves, certified=certified,
+                    max_violation=max(worst, 0.0), working_set=trim(ws, -vals),
+                    total_time=time.perf_counter() - started,
+                    message="local (convex–concave procedure)" if np.any(geo.kind == 3) else "")
