@@ -332,7 +332,7 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
     from pathlib import Path
 
     from ..outputs import versions, write_events, write_summary, write_trajectory
-    from ..progress import progress_meter
+    from ..progress import run_with_progress
 
     started = time.perf_counter()
     out_dir = Path(out_dir)
@@ -340,21 +340,9 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
     cases = cases_from_config(config)
     sim = config["simulation"]
     n_steps = int(round(float(sim["duration"]) / float(sim["dt"])))
-    bar = progress_meter(len(cases) * n_steps, "robot-arm", enabled=not quiet)
-    results = []
-    try:
-        for case in cases:
-            done = [0]
-
-            def tick(k, done=done):
-                bar.update(k - done[0])
-                done[0] = k
-
-            result = simulate_case(config, case, solver=solver, progress=tick)
-            bar.update(n_steps - done[0])
-            results.append(result)
-    finally:
-        bar.close()
+    results = run_with_progress(
+        cases, n_steps, "robot-arm", not quiet,
+        lambda case, tick: simulate_case(config, case, solver=solver, progress=tick))
     metrics = {r.case.label: case_metrics(r, config) for r in results}
     table = format_table(list(metrics.values()))
     summary = {
