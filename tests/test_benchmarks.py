@@ -7,36 +7,16 @@ Each figure is a median over repetitions; the machine is shared, so only ratios 
 from __future__ import annotations
 
 import math
-import time
 
 import numpy as np
 import pytest
 
+from unfalsified_opt.bench import median_time, naive_cvxpy_chebyshev, numpy_floor
 from unfalsified_opt.config import load_config
 from unfalsified_opt.scenarios.robot_arm import ArmCase, simulate_case
 from unfalsified_opt.testing.streams import slab_set
 
 pytestmark = pytest.mark.benchmark
-
-
-def median_time(fn, repetitions: int) -> float:
-    times = []
-    for _ in range(repetitions):
-        started = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - started)
-    return float(np.median(times))
-
-
-def naive_cvxpy_chebyshev(G, h, lower, upper):
-    """What a user writes first: rebuild the whole Chebyshev LP in cvxpy and call Clarabel."""
-    import cvxpy as cp
-
-    theta, delta = cp.Variable(G.shape[1]), cp.Variable()
-    norms = np.linalg.norm(G, axis=1)
-    cp.Problem(cp.Maximize(delta), [G @ theta + delta * norms <= h, theta <= upper - delta,
-                                     theta >= lower + delta]).solve(solver="CLARABEL")
-    return float(delta.value)
 
 
 @pytest.mark.parametrize("n_rows", [5_000, 20_000])
@@ -50,8 +30,7 @@ def test_certified_event_solve_against_the_numpy_floor_and_naive_cvxpy(n_rows):
     raw_h = np.concatenate([b + w, w - b])
 
     def form_and_check():
-        norms = np.sqrt(np.einsum("ij,ij->i", raw_G, raw_G))
-        return np.max((raw_G / norms[:, None]) @ previous - raw_h / norms)
+        return numpy_floor(raw_G, raw_h, previous)
 
     def engine():
         return S.chebyshev_center(previous=previous, working_set=hint)

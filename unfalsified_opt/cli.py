@@ -1,4 +1,4 @@
-"""Command line: ``unfalsified-opt list | run NAME|FILE.toml [options]``."""
+"""Command line: ``unfalsified-opt list | run NAME|FILE.toml [options] | bench [options]``."""
 
 from __future__ import annotations
 
@@ -26,7 +26,27 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="seed for random elements")
     run.add_argument("--no-plot", action="store_true", help="do not write figures")
     run.add_argument("--quiet", action="store_true", help="no table, no progress bar")
+    bench = sub.add_parser("bench", help="benchmark every solver backend and engine strategy "
+                           "on synthetic and captured robot-arm event problems")
+    bench.add_argument("--out", type=Path, default=Path("runs") / "bench",
+                       help="output folder (default: runs/bench)")
+    bench.add_argument("--quick", action="store_true", help="a small sweep (under a minute)")
+    bench.add_argument("--seed", type=int, default=2026, help="seed of the synthetic problems")
+    bench.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     return parser
+
+
+def _bench(args) -> int:
+    from .bench import run_bench
+
+    result = run_bench(args.out, quick=args.quick, seed=args.seed, progress=not args.quiet)
+    if not args.quiet:
+        for h in result["headline"]:
+            print(f"n={h['n']} rows={h['rows']}: engine {h['engine_default_s'] * 1e3:.3f} ms, "
+                  f"{h['naive_over_engine']:.0f}× faster than naive cvxpy, "
+                  f"{h['engine_over_floor']:.2f}× the NumPy floor")
+        print(f"wrote {args.out}/report.md ({result['wall_time_s']:.0f} s)")
+    return 0
 
 
 def _list() -> int:
@@ -63,6 +83,8 @@ def main(argv: list[str] | None = None) -> int:
     try:
         if args.command == "list":
             return _list()
+        if args.command == "bench":
+            return _bench(args)
         return _run(args)
     except (InvalidInputError, UnknownOptionError, UnknownSolverError) as exc:
         print(f"unfalsified-opt: error: {exc}", file=sys.stderr)

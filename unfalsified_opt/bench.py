@@ -1,0 +1,501 @@
+"""``unfalsified-opt bench``: the event problems solved by every backend and strategy, timed and
+cross-checked (SPEC §1.3, §5; issue 4).
+
+Problem families
+- ``synthetic``: sets from :func:`unfalsified_opt.testing.streams.slab_set` (n ∈ {2, 4, 8, 16},
+  rows ∈ {100, 1,000, 5,000, 20,000}); each event is the previous centre moved by 0.01·N(0, I),
+  with the previous working set as the hint (what the loop does).
+- ``robot-arm/<actuator>``: event problems captured from real ``robot-arm`` runs by a recording
+  selection rule (:class:`RecordingRule`), saved as ``event_NNNN.npz`` (``HalfspaceSet.save``, an
+  exact round trip, no pickle) plus ``event_NNNN.json`` (``previous`` θ, ``hint`` rows, rule,
+  rows, level). ``spacecraft`` problems are pending (quadratic sets, issue 3).
+
+Strategies (the figure of merit is the Chebyshev radius δ*, without tie-break so that every
+strategy solves the same problem; ``default`` is the loop's own path, tie-break on, whose radius
+is (1 − 1e-3)δ* or more by design and is left out of the agreement figure):
+``naive_cvxpy`` (rebuild the LP in cvxpy + Clarabel at every event), ``cvxpy_dpp`` (compiled
+once with cvxpy Parameters, then re-solved; the compile time is reported on its own),
+``full`` (one backend on all rows), ``working_set`` (constraint generation, cold rounds),
+``warm`` (the same with warm-started rounds: HiGHS adds rows to its model), ``default``.
+
+Metrics per cell: median and p95 time, success rate, shifted geometric mean (shift 1 ms), and
+the largest relative deviation of the cell's radius from the median radius of all strategies on
+the same problem. Outputs: ``results.csv``, ``results.json``, ``report.md``, ``time_vs_rows.png``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import csv
+import importlib.metadata
+import json
+import math
+import platform
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .sets.halfspace import HalfspaceSet
+from .testing.streams import slab_set
+
+SGM_SHIFT = 1e-3
+"""Shift (s) of the shifted geometric mean: times well below 1 ms count as about equal."""
+
+COLUMNS = ["family", "n", "rows", "strategy", "backend", "problems", "samples", "median_s",
+           "p95_s", "sgm_s", "success_rate", "max_rel_deviation", "compile_s"]
+
+
+@dataclass(frozen=True)
+class Sweep:
+    dims: tuple[int, ...] = (2, 4, 8, 16)
+    rows: tuple[int, ...] = (100, 1_000, 5_000, 20_000)
+    problems: int = 5
+    dpp_max_rows: int = 5_000
+    full_max_rows: int = 20_000
+    arm_duration: float = 1.0
+    arm_bandwidths: tuple[float, ...] = (math.inf, 20.0, 5.0)
+    arm_max_events: int = 12
+    headline_repeats: int = 20
+
+
+DEFAULT_SWEEP = Sweep()
+QUICK_SWEEP = Sweep(dims=(2, 4), rows=(100, 1_000), problems=3, dpp_max_rows=1_000,
+                    arm_duration=0.3, arm_bandwidths=(math.inf,), arm_max_events=3,
+                    headline_repeats=5)
+
+
+# ------------------------------------------------------------------ shared measurement pieces
+def median_time(fn, repetitions: int) -> float:
+    """Median wall time of ``fn()`` over ``repetitions`` calls."""
+    return float(np.median(sample_times(fn, repetitions)))
+
+
+def sample_times(fn, repetitions: int) -> list[float]:
+    times = []
+    for _ in range(repetitions):
+        started = time.perf_counter()
+        fn()
+        times.append(time.perf_counter() - started)
+    return times
+
+
+def naive_cvxpy_chebyshev(G, h, lower, upper):
+    """What a user writes first: rebuild the whole Chebyshev LP in cvxpy and call Clarabel."""
+    import cvxpy as cp
+
+    theta, delta = cp.Variable(G.shape[1]), cp.Variable()
+    norms = np.linalg.norm(G, axis=1)
+    cp.Problem(cp.Maximize(delta), [G @ theta + delta * norms <= h, theta <= upper - delta,
+                                     theta >= lower + delta]).solve(solver="CLARABEL")
+    return float(delta.value)
+
+
+def numpy_floor(raw_G, raw_h, theta) -> float:
+    """The floor: form every normalised row from the raw data and check θ against it, once."""
+    norms = np.sqrt(np.einsum("ij,ij->i", raw_G, raw_G))
+    return float(np.max((raw_G / norms[:, None]) @ theta - raw_h / norms))
+
+
+class DppChebyshev:
+    """The Chebyshev LP compiled once with cvxpy Parameters (DPP) for a fixed row count."""
+
+    def __init__(self, n: int, m: int):
+        import cvxpy as cp
+
+        self.G, self.h = cp.Parameter((m, n)), cp.Parameter(m)
+        self.norms = cp.Parameter(m, nonneg=True)
+        self.lower, self.upper = cp.Parameter(n), cp.Parameter(n)
+        self.theta, self.delta = cp.Variable(n), cp.Variable()
+        self.problem = cp.Problem(cp.Maximize(self.delta), [
+            self.G @ self.theta + cp.multiply(self.delta, self.norms) <= self.h,
+            self.theta <= self.upper - self.delta, self.theta >= self.lower + self.delta])
+        started = time.perf_counter()
+        self._set(np.zeros((m, n)), np.ones(m), np.zeros(n), np.ones(n))
+        self.problem.solve(solver="CLARABEL")  # the first solve compiles
+        self.compile_time = time.perf_counter() - started
+
+    def _set(self, G, h, lower, upper):
+        self.G.value, self.h.value = G, h
+        self.norms.value = np.linalg.norm(G, axis=1)
+        self.lower.value, self.upper.value = lower, upper
+
+    def solve(self, G, h, lower, upper) -> float:
+        self._set(G, h, lower, upper)
+        self.problem.solve(solver="CLARABEL")
+        return float(self.delta.value) if self.delta.value is not None else float("nan")
+
+
+# ------------------------------------------------------------------ problems
+@dataclass
+class EventProblem:
+    family: str
+    S: HalfspaceSet
+    previous: np.ndarray
+    hint: np.ndarray | None
+    raw_G: np.ndarray
+    raw_h: np.ndarray
+
+    @property
+    def n(self) -> int:
+        return self.S.n
+
+    @property
+    def rows(self) -> int:
+        return self.S.n_constraints
+
+
+def synthetic_problems(rng: np.random.Generator, n: int, n_rows: int, count: int):
+    S, A, b, w, theta_true = slab_set(rng, n, n_rows // 2)
+    cold = S.chebyshev_center(previous=theta_true + 0.05)
+    raw_G, raw_h = np.vstack([A, -A]), np.concatenate([b + w, w - b])
+    return [EventProblem("synthetic", S, cold.theta + 0.01 * rng.normal(size=n),
+                         cold.working_set, raw_G, raw_h) for _ in range(count)]
+
+
+class RecordingRule:
+    """A selection rule that saves every event problem it is handed, then delegates.
+
+    Each event becomes ``event_NNNN.npz`` (the set, ``HalfspaceSet.save``) and
+    ``event_NNNN.json`` (``previous``, ``hint``, ``rule``, ``rows``, ``level``)."""
+
+    def __init__(self, inner, folder: Path):
+        self.inner, self.folder = inner, Path(folder)
+        self.name, self.solver = inner.name, inner.solver
+        self.count = 0
+        self.folder.mkdir(parents=True, exist_ok=True)
+
+    def select(self, S, previous, hint):
+        stem = self.folder / f"event_{self.count:04d}"
+        S.save(stem.with_suffix(".npz"))
+        stem.with_suffix(".json").write_text(json.dumps({
+            "previous": np.asarray(previous, dtype=float).tolist(),
+            "hint": None if hint is None else np.asarray(hint).astype(int).tolist(),
+            "rule": self.inner.name, "rows": S.n_constraints, "level": S.level}))
+        self.count += 1
+        return self.inner.select(S, previous, hint)
+
+
+def capture_robot_arm(folder: Path, sweep: Sweep) -> list[Path]:
+    """Run the robot-arm scenario once per actuator bandwidth with a recording rule.
+
+    The scenario has no hook for a custom rule, so its module-level ``make_rule`` reference is
+    wrapped for the duration of each run (restored afterwards); neither the loop nor the
+    scenario is changed."""
+    from unittest import mock
+
+    from .config import apply_overrides, load_config
+    from .scenarios import robot_arm
+    from .select.rules import make_rule
+
+    config = apply_overrides(load_config("robot-arm"),
+                             [f"simulation.duration={sweep.arm_duration}"])
+    folders = []
+    for bandwidth in sweep.arm_bandwidths:
+        label = "ideal" if math.isinf(bandwidth) else f"{bandwidth:g}Hz"
+        target = Path(folder) / label
+        recorders = []
+
+        def recording(name, solver=None, target=target, recorders=recorders, **options):
+            rule = RecordingRule(make_rule(name, solver, **options), target)
+            recorders.append(rule)
+            return rule
+
+        with mock.patch.object(robot_arm, "make_rule", recording):
+            robot_arm.simulate_case(config, robot_arm.ArmCase("unfalsified", bandwidth))
+        _keep_evenly_spaced(target, sweep.arm_max_events)
+        folders.append(target)
+    return folders
+
+
+def _keep_evenly_spaced(folder: Path, keep: int) -> None:
+    """Keep ``keep`` events spread over the run (early events have few rows, late ones many)."""
+    events = sorted(folder.glob("event_*.npz"))
+    if len(events) <= keep:
+        return
+    chosen = set(np.linspace(0, len(events) - 1, keep).round().astype(int).tolist())
+    for i, npz in enumerate(events):
+        if i not in chosen:
+            npz.unlink()
+            npz.with_suffix(".json").unlink()
+
+
+def load_events(folder: Path, family: str) -> list[EventProblem]:
+    problems = []
+    for npz in sorted(Path(folder).glob("event_*.npz")):
+        meta = json.loads(npz.with_suffix(".json").read_text())
+        S = HalfspaceSet.load(npz)
+        rows = S._arrays()
+        hint = None if meta["hint"] is None else np.asarray(meta["hint"], dtype=np.int64)
+        problems.append(EventProblem(family, S, np.asarray(meta["previous"]), hint,
+                                     rows.G.copy(), rows.h.copy()))
+    return problems
+
+
+# ------------------------------------------------------------------ strategies
+def _engine(backend, strategy="working_set", tie_break=False):
+    def run(p: EventProblem):
+        sol = p.S.chebyshev_center(backend, previous=p.previous, working_set=p.hint,
+                                   tie_break=tie_break, strategy=strategy)
+        return sol.ok, sol.figure
+    return run
+
+
+def strategies_for(n: int, rows: int, sweep: Sweep, dpp_cache: dict):
+    """(strategy, backend label, run(problem) -> (ok, radius), compile time) for one cell."""
+    from .solvers import get_backend
+    from .solvers.highs_ import HighsBackend
+
+    def naive(p):
+        S = p.S
+        rows_ = S._arrays()
+        value = naive_cvxpy_chebyshev(rows_.G, rows_.h, S.lower, S.upper)
+        return math.isfinite(value), value
+
+    out = [("naive_cvxpy", "cvxpy+clarabel", naive, float("nan"))]
+    if rows <= sweep.dpp_max_rows:
+        key = (n, rows)
+        if key not in dpp_cache:
+            dpp_cache[key] = DppChebyshev(n, rows)
+        dpp = dpp_cache[key]
+
+        def run_dpp(p, dpp=dpp):
+            if p.rows != dpp.G.shape[0]:
+                return False, float("nan")
+            r = p.S._arrays()
+            value = dpp.solve(r.G, r.h, p.S.lower, p.S.upper)
+            return math.isfinite(value), value
+        out.append(("cvxpy_dpp", "clarabel", run_dpp, dpp.compile_time))
+    if rows <= sweep.full_max_rows:
+        for name in ("daqp", "clarabel", "highs"):
+            out.append(("full", name, _engine(get_backend(name), "full"), float("nan")))
+    out += [
+        ("working_set", "daqp", _engine(get_backend("daqp")), float("nan")),
+        ("working_set", "clarabel", _engine(get_backend("clarabel")), float("nan")),
+        ("working_set", "highs", _engine(HighsBackend(warm_start=False)), float("nan")),
+        ("working_set", "cvxpy", _engine(get_backend("cvxpy")), float("nan")),
+        ("warm", "highs", _engine(HighsBackend(warm_start=True)), float("nan")),
+        ("default", "daqp→clarabel", _engine(None, tie_break=True), float("nan")),
+        ("default", "osqp→clarabel", _engine(get_backend("osqp"), tie_break=True),
+         float("nan")),
+    ]
+    return out
+
+
+# ------------------------------------------------------------------ the sweep
+@dataclass
+class CellResult:
+    family: str
+    n: int
+    rows: int
+    strategy: str
+    backend: str
+    times: list[float] = field(default_factory=list)
+    successes: list[bool] = field(default_factory=list)
+    radii: list[float] = field(default_factory=list)
+    compile_s: float = float("nan")
+
+
+def _measure(run, problem, repeats_if_fast: int = 3):
+    started = time.perf_counter()
+    ok, radius = run(problem)
+    first = time.perf_counter() - started
+    times = [first]
+    if first < 0.05:
+        times += sample_times(lambda: run(problem), repeats_if_fast - 1)
+    return ok, radius, times
+
+
+def _summarise(cell: CellResult, reference: list[float]) -> dict:
+    t = np.asarray(cell.times)
+    deviations = [abs(r - ref) / abs(ref) for r, ref, ok in
+                  zip(cell.radii, reference, cell.successes, strict=True)
+                  if ok and math.isfinite(ref) and ref != 0]
+    return {
+        "family": cell.family, "n": cell.n, "rows": cell.rows, "strategy": cell.strategy,
+        "backend": cell.backend, "problems": len(cell.successes), "samples": int(t.size),
+        "median_s": float(np.median(t)), "p95_s": float(np.percentile(t, 95)),
+        "sgm_s": float(np.exp(np.mean(np.log(t + SGM_SHIFT))) - SGM_SHIFT),
+        "success_rate": float(np.mean(cell.successes)),
+        "max_rel_deviation": float(max(deviations)) if deviations else float("nan"),
+        "compile_s": cell.compile_s,
+    }
+
+
+def _cells_for(problems, strategies, meter) -> list[dict]:
+    p0 = problems[0]
+    cells = [CellResult(p0.family, p0.n, int(np.median([p.rows for p in problems])), s, b,
+                        compile_s=c) for s, b, _, c in strategies]
+    for problem in problems:
+        for cell, (_, _, run, _) in zip(cells, strategies, strict=True):
+            ok, radius, times = _measure(run, problem)
+            cell.successes.append(bool(ok))
+            cell.radii.append(float(radius))
+            cell.times += times
+        meter.update(1)
+    # per problem: the median radius of every successful like-for-like strategy (no tie-break)
+    comparable = [c for c in cells if c.strategy != "default"]
+    reference = []
+    for i in range(len(problems)):
+        values = [c.radii[i] for c in comparable if c.successes[i]]
+        reference.append(float(np.median(values)) if values else float("nan"))
+    summaries = [_summarise(c, reference) for c in cells]
+    spread = max((abs(c.radii[i] - reference[i]) / abs(reference[i])
+                  for c in comparable for i in range(len(problems))
+                  if c.successes[i] and math.isfinite(reference[i]) and reference[i] != 0),
+                 default=float("nan"))
+    for s in summaries:
+        s["cell_max_rel_deviation"] = spread
+    return summaries
+
+
+def headline(problems_by_rows: dict[int, list[EventProblem]], repeats: int) -> list[dict]:
+    """Engine default path vs naive cvxpy vs the NumPy floor, side by side, n = 4."""
+    out = []
+    for rows, problems in sorted(problems_by_rows.items()):
+        p = problems[0]
+        floor = median_time(lambda p=p: numpy_floor(p.raw_G, p.raw_h, p.previous), repeats)
+        engine = median_time(lambda p=p: p.S.chebyshev_center(previous=p.previous,
+                                                             working_set=p.hint), repeats)
+        r = p.S._arrays()
+        naive = median_time(lambda p=p, r=r: naive_cvxpy_chebyshev(r.G, r.h, p.S.lower,
+                                                                   p.S.upper), 3)
+        out.append({"n": p.n, "rows": rows, "floor_s": floor, "engine_default_s": engine,
+                    "naive_cvxpy_s": naive, "naive_over_engine": naive / engine,
+                    "engine_over_floor": engine / floor})
+    return out
+
+
+def machine_info() -> dict:
+    import os
+
+    cpu = "unknown"
+    with contextlib.suppress(OSError):
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    versions = {}
+    for package in ("unfalsified_opt", "numpy", "scipy", "cvxpy", "clarabel", "daqp", "osqp",
+                    "highspy"):
+        try:
+            versions[package] = importlib.metadata.version(package)
+        except importlib.metadata.PackageNotFoundError:
+            versions[package] = "not installed"
+    return {"nproc": os.cpu_count(), "cpu": cpu, "python": platform.python_version(),
+            "platform": platform.platform(), "versions": versions}
+
+
+def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: bool = True,
+              sweep: Sweep | None = None) -> dict:
+    """Run the sweep and write results.csv, results.json, report.md, time_vs_rows.png."""
+    from .progress import progress_meter
+
+    sweep = sweep or (QUICK_SWEEP if quick else DEFAULT_SWEEP)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    started = time.perf_counter()
+    rng = np.random.default_rng(seed)
+    arm_folders = capture_robot_arm(out / "events" / "robot-arm", sweep)
+    arm = [(f"robot-arm/{f.name}", load_events(f, f"robot-arm/{f.name}")) for f in arm_folders]
+    arm = [(name, problems) for name, problems in arm if problems]
+    total = (len(sweep.dims) * len(sweep.rows) * sweep.problems
+             + sum(len(p) for _, p in arm))
+    meter = progress_meter(total, "bench", progress)
+    cells, dpp_cache, headline_problems = [], {}, {}
+    try:
+        for n in sweep.dims:
+            for rows in sweep.rows:
+                problems = synthetic_problems(rng, n, rows, sweep.problems)
+                if n == 4 and rows >= 1_000:
+                    headline_problems[rows] = problems
+                cells += _cells_for(problems, strategies_for(n, rows, sweep, dpp_cache), meter)
+        for _, problems in arm:
+            cells += _cells_for(problems, strategies_for(4, problems[0].rows,
+                                                          Sweep(dpp_max_rows=0), dpp_cache),
+                                meter)
+    finally:
+        meter.close()
+    heads = headline(headline_problems, sweep.headline_repeats)
+    result = {"machine": machine_info(), "seed": seed, "quick": quick,
+              "sweep": {k: list(v) if isinstance(v, tuple) else v
+                        for k, v in sweep.__dict__.items()},
+              "wall_time_s": time.perf_counter() - started, "headline": heads, "cells": cells,
+              "pending": ["spacecraft event problems (quadratic sets, issue 3)"]}
+    _write(out, result)
+    return result
+
+
+def _write(out: Path, result: dict) -> None:
+    with open(out / "results.csv", "w", newline="") as fh:
+        writer = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        writer.writeheader()
+        writer.writerows(result["cells"])
+    (out / "results.json").write_text(json.dumps(result, indent=1, default=float))
+    _plot(out / "time_vs_rows.png", result["cells"])
+    (out / "report.md").write_text(render_report(result))
+
+
+def _plot(path: Path, cells: list[dict]) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    synthetic = [c for c in cells if c["family"] == "synthetic"]
+    dims = sorted({c["n"] for c in synthetic})
+    fig, axes = plt.subplots(1, len(dims), figsize=(4 * len(dims), 3.6), squeeze=False,
+                             sharey=True)
+    for ax, n in zip(axes[0], dims, strict=True):
+        for key in sorted({(c["strategy"], c["backend"]) for c in synthetic if c["n"] == n}):
+            line = sorted((c["rows"], c["median_s"]) for c in synthetic
+                          if c["n"] == n and (c["strategy"], c["backend"]) == key)
+            ax.loglog(*zip(*line, strict=True), marker="o", label=f"{key[0]} / {key[1]}")
+        ax.set_title(f"n = {n}")
+        ax.set_xlabel("rows")
+        ax.grid(True, which="both", alpha=0.3)
+    axes[0][0].set_ylabel("median time per event (s)")
+    axes[0][-1].legend(fontsize=6, loc="upper left", bbox_to_anchor=(1.0, 1.0))
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def _ms(seconds: float) -> str:
+    return "–" if not math.isfinite(seconds) else f"{seconds * 1e3:.3g}"
+
+
+def render_report(result: dict) -> str:
+    m = result["machine"]
+    lines = [
+        "# Solver benchmark report", "",
+        f"Machine: {m['nproc']} cores, {m['cpu']}; Python {m['python']} ({m['platform']}).",
+        "Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + ".",
+        f"Sweep: {'quick' if result['quick'] else 'default'}, seed {result['seed']}, "
+        f"wall time {result['wall_time_s']:.0f} s. Pending: {'; '.join(result['pending'])}.",
+        "", "## Engine default path vs naive cvxpy vs the NumPy floor (n = 4, one run)", "",
+        "| rows | floor (ms) | engine default (ms) | naive cvxpy (ms) | naive / engine "
+        "| engine / floor |", "|---|---|---|---|---|---|",
+    ]
+    for h in result["headline"]:
+        lines.append(f"| {h['rows']} | {_ms(h['floor_s'])} | {_ms(h['engine_default_s'])} | "
+                     f"{_ms(h['naive_cvxpy_s'])} | {h['naive_over_engine']:.0f}× | "
+                     f"{h['engine_over_floor']:.2f}× |")
+    comparable = [c for c in result["cells"] if c["strategy"] != "default"
+                  and math.isfinite(c["max_rel_deviation"])]
+    worst = max((c["max_rel_deviation"] for c in comparable), default=float("nan"))
+    lines += ["", "## Radius agreement", "",
+              f"Largest relative deviation of any strategy × backend from the per-problem median "
+              f"radius (tie-break off, every problem they all solve): **{worst:.2e}**.", "",
+              "## All cells", "",
+              "| family | n | rows | strategy | backend | median (ms) | p95 (ms) | sgm (ms) | "
+              "success | max rel. dev. | compile (s) |", "|" + "---|" * 11]
+    for c in result["cells"]:
+        compile_s = "" if not math.isfinite(c["compile_s"]) else f"{c['compile_s']:.2f}"
+        lines.append(f"| {c['family']} | {c['n']} | {c['rows']} | {c['strategy']} | "
+                     f"{c['backend']} | {_ms(c['median_s'])} | {_ms(c['p95_s'])} | "
+                     f"{_ms(c['sgm_s'])} | {c['success_rate']:.0%} | "
+                     f"{c['max_rel_deviation']:.1e} | {compile_s} |")
+    lines += ["", "![time against rows](time_vs_rows.png)", ""]
+    return "\n".join(lines)
