@@ -378,3 +378,56 @@ def test_reset_forget_and_copy():
     assert C.n_constraints == 5
     with pytest.raises(InvalidInputError, match="NaN"):
         C.forget_before(np.nan)
+
+
+# ---------------------------------------------------------------------- benchmark
+@pytest.mark.benchmark
+def test_benchmark_event_solves_against_stored_rows():
+    """Event solve median/max against the number of stored rows (run with -m benchmark -s).
+
+    Rows are running integrals as the spacecraft produces them: a tracking-error budget
+    Σₖ (aₖᵀθ − bₖ)² ≤ t·w² (convex) and an effort floor Σₖ (cₖᵀθ − dₖ)² ≥ t·v² (the outside of
+    an ellipse: nonconvex), one of each per sample, θ ∈ ℝ² on the mixed-scale box.
+    """
+    import time
+
+    rng = np.random.default_rng(11)
+    theta_true = np.array([2e-3, 30.0])
+    unit = np.array([1e-3, 10.0])
+    S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=unit)
+    A1 = np.zeros((2, 2))
+    B1 = np.zeros(2)
+    C1 = 0.0
+    A2 = np.zeros((2, 2))
+    B2 = np.zeros(2)
+    C2 = 0.0
+    checkpoints = (100, 1000, 5000)
+    per_sample = []
+    previous, hint = None, None
+    print("\nrows   solves  median_ms  max_ms  per-sample_us")
+    for k in range(max(checkpoints) // 2):
+        a = rng.normal(size=2) / unit
+        b = a @ theta_true + rng.normal(scale=0.3)
+        c = rng.normal(size=2) / unit
+        dd = c @ theta_true + rng.normal(scale=0.3)
+        started = time.perf_counter()
+        A1 += np.outer(a, a)
+        B1 += a * b
+        C1 += b * b - 1.0
+        A2 += np.outer(c, c)
+        B2 += c * dd
+        C2 += dd * dd - 1e-3
+        sl = S.add_quadratic(np.stack([A1, -A2]), np.stack([B1, -B2]), [C1, -C2], t=float(k))
+        S.worst_violation(theta_true, sl.start)
+        per_sample.append(time.perf_counter() - started)
+        if S.n_constraints in checkpoints:
+            assert S.contains(theta_true)
+            times = []
+            for _ in range(10):
+                started = time.perf_counter()
+                result = S.deepest_point(previous=previous, working_set=hint)
+                times.append(time.perf_counter() - started)
+                assert result.ok
+                previous, hint = result.theta, result.working_set
+            print(f"{S.n_constraints:5d}  {result.n_solves:6d}  {1e3 * np.median(times):9.2f}"
+                  f"  {1e3 * max(times):6.2f}  {1e6 * np.median(per_sample):13.1f}")

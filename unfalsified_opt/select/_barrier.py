@@ -38,6 +38,8 @@ class BarrierResult:
     gap: float
     newton_steps: int
     converged: bool
+    """The gap target was reached with every centring step finished by the Newton-decrement
+    test (not stopped by the step cap or a failed line search): only then is ``gap`` a bound."""
 
 
 def _constraint_values(z, P, q, r, e, n):
@@ -74,7 +76,9 @@ def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> Barrier
     value, g, up, down = barrier(z)
     if not np.isfinite(value):
         raise ValueError("barrier start is not strictly feasible")
+    clean = True
     while True:
+        centred = False
         for _ in range(MAX_NEWTON):
             d = z[:n]
             grad_rows = np.zeros((r.shape[0], dim))
@@ -99,6 +103,7 @@ def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> Barrier
             decrement = -grad @ step
             steps += 1
             if decrement <= 2.0 * CENTRING_TOL or decrement <= ROUNDOFF * abs(value):
+                centred = True
                 break
             alpha = 1.0
             for _ in range(80):
@@ -110,7 +115,8 @@ def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> Barrier
             else:
                 break  # no progress possible at this t: round-off floor
             z, value, g, up, down = trial, new_value, new_g, new_up, new_down
+        clean = clean and centred
         if n_terms / t <= gap_tol or steps >= MAX_NEWTON:
-            return BarrierResult(z, n_terms / t, steps, n_terms / t <= gap_tol)
+            return BarrierResult(z, n_terms / t, steps, clean and n_terms / t <= gap_tol)
         t *= GROWTH
         value, g, up, down = barrier(z)

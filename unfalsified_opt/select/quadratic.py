@@ -132,14 +132,17 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
             if fresh.size > MAX_ADD:
                 fresh = fresh[np.argpartition(vals_new[fresh], -MAX_ADD)[-MAX_ADD:]]
             ws = np.union1d(ws, fresh)
-        if not modified:
+        exact = not modified and out.converged
+        if exact:
             proof = s_ws + 2.0 * out.gap
         new_slack = -float(np.max(vals_new))
         if new_slack < slack:  # round-off floor: the previous point is as good
             break
         gain = new_slack - slack
         x, vals, slack = x_new, vals_new, new_slack
-        if not modified or gain <= 1e-9 * max(abs(slack), 1e-300):
+        # an inexact solve (far from the set, where the shifted data lose digits) is repeated
+        # around the new point, as the convex–concave procedure itself is
+        if exact or gain <= 1e-9 * max(abs(slack), 1e-300):
             break
     return x, vals, ws, proof
 
