@@ -4,7 +4,8 @@ from __future__ import annotations
 
 import importlib
 
-RUNNERS = {"robot-arm": "unfalsified_opt.scenarios.robot_arm"}
+RUNNERS = {"robot-arm": "unfalsified_opt.scenarios.robot_arm",
+           "spacecraft": "unfalsified_opt.scenarios.spacecraft"}
 """scenario id (the TOML's ``scenario`` key) -> module with ``run(config, out_dir, ...)``."""
 
 

@@ -245,8 +245,15 @@ def project(S, theta, *, solver=None, tol=1e-8) -> Solution:
                         message="no strictly interior point found to start from")
     n = geo.n
     target = point / geo.d
-    x = deep.theta / geo.d
+    # The barrier needs a start strictly inside the box too; the deepest point maximises the row
+    # slacks and may sit on a box face (e.g. θ₂ = 0), so move it inward by a hair and re-check.
+    inset = 1e-9 * (geo.hi - geo.lo)
+    x = np.clip(deep.theta / geo.d, geo.lo + inset, geo.hi - inset)
     vals = geo.values(x)
+    if np.max(vals, initial=-np.inf) >= 0:
+        return Solution(Status.OPTIMAL_INACCURATE, None, float("nan"), "distance", name,
+                        total_time=time.perf_counter() - started,
+                        message="the deepest point lies on the box and no interior start exists")
     ws = initial_working_set(-vals, deep.working_set)
     stats = _Stats(n_solves=deep.n_solves, iterations=deep.iterations,
                    solve_time=deep.solve_time)
@@ -258,9 +265,13 @@ def project(S, theta, *, solver=None, tol=1e-8) -> Solution:
             c = 2.0 * (x - target)
             H = 2.0 * np.eye(n)
             started_solve = time.perf_counter()
-            out = _barrier.solve(c, H, P, q, r, None, geo.lo - x, geo.hi - x, np.zeros(n),
-                                 gap_tol=REL_TOL * max(distance2, 1e-300),
-                                 t0=(r.shape[0] + 2 * n) / max(distance2, 1e-300))
+            try:
+                out = _barrier.solve(c, H, P, q, r, None, geo.lo - x, geo.hi - x, np.zeros(n),
+                                     gap_tol=REL_TOL * max(distance2, 1e-300),
+                                     t0=(r.shape[0] + 2 * n) / max(distance2, 1e-300))
+            except ValueError:  # x reached a box face: no strictly interior restart from it
+                x_new, vals_new = x, vals
+                break
             stats.solve_time += time.perf_counter() - started_solve
             stats.n_solves += 1
             stats.iterations += out.newton_steps

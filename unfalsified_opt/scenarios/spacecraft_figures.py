@@ -1,0 +1,135 @@
+"""Figures of the spacecraft scenario, in the manner of the monograph's Fig. 3.39–3.45."""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt  # noqa: E402
+import numpy as np  # noqa: E402
+
+from ..plants.spacecraft import frequency_check  # noqa: E402
+
+
+def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.ndarray:
+    """Exact membership on a grid, from every stored row stamped at or before ``until``.
+
+    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = (θ/d, 1); the grid is evaluated in chunks as one matrix
+    product per chunk (rows × grid points)."""
+    rows = S.rows()
+    keep = rows.t <= until
+    flat = rows.Q[keep].reshape(int(np.count_nonzero(keep)), -1)
+    T1, T2 = np.meshgrid(theta1, theta2, indexing="ij")
+    phi = np.stack([T1.ravel() / S.scale[0], T2.ravel() / S.scale[1], np.ones(T1.size)], axis=1)
+    inside = (phi[:, 0] >= 0) & np.all((np.stack([T1.ravel(), T2.ravel()], 1) >= S.lower)
+                                       & (np.stack([T1.ravel(), T2.ravel()], 1) <= S.upper), 1)
+    for start in range(0, phi.shape[0], 400):
+        chunk = phi[start:start + 400]
+        outer = np.einsum("pi,pj->ijp", chunk, chunk).reshape(9, -1)
+        if flat.shape[0]:
+            inside[start:start + 400] &= np.max(flat @ outer, axis=0) <= 0.0
+    return inside.reshape(T1.shape)
+
+
+def write_figures(out_dir: Path, results, config) -> list[Path]:
+    from .spacecraft import nominal_model, true_model, weights
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    paths = []
+    W = weights(config)
+    nominal_theta = np.asarray(config["unfalsified"]["nominal_theta"], float)
+    for r in results:
+        paths.append(_switching(out_dir / f"switching_{r.channel}.png", r))
+        paths.append(_region(out_dir / f"region_{r.channel}.png", r, config))
+        final = r.theta_hat[np.flatnonzero(np.isfinite(r.theta_hat[:, 0]))[-1]]
+        paths.append(_frequency(out_dir / f"frequency_{r.channel}.png", r.channel,
+                                true_model(config, r.channel), nominal_model(config, r.channel),
+                                W, final, nominal_theta))
+        paths.append(_tracking(out_dir / f"tracking_{r.channel}.png", r))
+    return paths
+
+
+def _switching(path, r):
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    axes[0].semilogy(r.t, r.theta_hat[:, 0], drawstyle="steps-post")
+    axes[1].semilogy(r.t, np.maximum(r.theta_hat[:, 1], 1e-6), drawstyle="steps-post")
+    axes[0].set_ylabel("θ̂₁ = 1/C_p")
+    axes[1].set_ylabel("θ̂₂ = C_d/C_p (s)")
+    axes[1].set_xlabel("t (s)")
+    axes[0].set_title(f"{r.channel}: controller switching history")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _region(path, r, config):
+    lo = np.asarray(config["unfalsified"]["theta_lower"], float)
+    hi = np.asarray(config["unfalsified"]["theta_upper"], float)
+    theta1 = np.logspace(math.log10(lo[0]), math.log10(hi[0]), 120)
+    theta2 = np.logspace(-3, math.log10(hi[1]), 120)
+    end = float(r.t[np.flatnonzero(np.isfinite(r.y))[-1]])
+    times = [t for t in (0.1 * end, 0.3 * end, end)]
+    fig, axes = plt.subplots(1, len(times), figsize=(12, 4), sharey=True)
+    for ax, until in zip(axes, times, strict=True):
+        mask = region_mask(r.unfalsified_set, theta1, theta2, until)
+        ax.pcolormesh(theta1, theta2, mask.T, cmap="YlOrBr", shading="auto", vmin=0, vmax=1.5)
+        k = min(int(until / (r.t[1] - r.t[0])), r.t.size - 1)
+        ax.plot(*r.theta_hat[k], "k*", markersize=10, label="θ̂(t)")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_title(f"t = {until:.0f} s: unfalsified (shaded)")
+        ax.set_xlabel("θ₁ = 1/C_p")
+    axes[0].set_ylabel("θ₂ = C_d/C_p (s)")
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _frequency(path, channel, model, nominal_model, W, final, nominal_theta):
+    omega = np.logspace(-5, 1.5, 800)
+    final_check = frequency_check(model, final, W, omega)
+    nominal_check = frequency_check(model, nominal_theta, W, omega)
+    fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+    hz = omega / (2 * math.pi)
+    axes[0].loglog(hz, W.w1_inverse_magnitude(omega), "r", label="|W₁⁻¹|")
+    axes[0].loglog(hz, final_check["T_er"], "g", label="|T_er| final θ̂")
+    axes[0].loglog(hz, nominal_check["T_er"], "k", label="|T_er| nominal θ" +
+                   ("" if nominal_check["stable"] else " (closed loop unstable)"))
+    axes[1].loglog(hz, W.w2_inverse_magnitude(omega), "r", label="|W₂⁻¹|")
+    axes[1].loglog(hz, final_check["T_ur"], "g", label="|T_ur| final θ̂")
+    axes[1].loglog(hz, nominal_check["T_ur"], "k", label="|T_ur| nominal θ")
+    for ax, title in zip(axes, ("error response T_er", "control response T_ur"), strict=True):
+        ax.set_xlabel("frequency (Hz)")
+        ax.set_title(f"{channel}: {title}, true plant")
+        ax.grid(alpha=0.3, which="both")
+        ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def _tracking(path, r):
+    fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
+    axes[0].plot(r.t, r.r, label="reference")
+    axes[0].plot(r.t, r.y, label="measured attitude", linewidth=0.8)
+    axes[1].plot(r.t, r.r - r.y, linewidth=0.8)
+    axes[0].set_ylabel("rad")
+    axes[1].set_ylabel("pointing error (rad)")
+    axes[1].set_xlabel("t (s)")
+    axes[0].legend(fontsize=8)
+    axes[0].set_title(f"{r.channel}: antenna-mapping slews")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
