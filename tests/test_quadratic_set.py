@@ -431,3 +431,14 @@ def test_benchmark_event_solves_against_stored_rows():
                 previous, hint = result.theta, result.working_set
             print(f"{S.n_constraints:5d}  {result.n_solves:6d}  {1e3 * np.median(times):9.2f}"
                   f"  {1e3 * max(times):6.2f}  {1e6 * np.median(per_sample):13.1f}")
+
+
+def test_projection_when_the_deepest_point_lies_on_a_box_face():
+    """Regression: the disc centred below the box makes the deepest point sit on θ₂ = 0; the
+    projection must start strictly inside the box instead of failing."""
+    Q = QuadraticSet.box([0.0, 0.0], [10.0, 10.0])
+    centre = np.array([5.0, -1.0])
+    Q.add_quadratic(np.eye(2), centre, centre @ centre - 4.0)  # |θ − c|² ≤ 4
+    sol = Q.project([5.0, 5.0])
+    assert sol.ok
+    np.testing.assert_allclose(sol.theta, [5.0, 1.0], atol=1e-6)  # the top of the disc
