@@ -23,6 +23,7 @@ def test_quick_sweep_writes_csv_json_report_plot_and_captured_events(tmp_path, c
     result = json.loads((tmp_path / "results.json").read_text())
     assert result["machine"]["nproc"] >= 1 and "highspy" in result["machine"]["versions"]
     assert result["headline"] and result["headline"][0]["naive_over_engine"] > 1
+    assert result["conformance"] and all(r["outcome"] != "FAILED" for r in result["conformance"])
     # like for like (tie-break off), every strategy and backend finds the same radius
     comparable = [c for c in result["cells"] if c["strategy"] != "default"]
     assert max(c["max_rel_deviation"] for c in comparable) <= 1e-6

@@ -119,3 +119,23 @@ def test_working_set_rounds_warm_start_highs_and_agree_with_cold():
     assert warm.ok and cold.ok and warm.n_solves == cold.n_solves > 1
     assert warm.figure == pytest.approx(cold.figure, rel=1e-9)
     assert warm.iterations < cold.iterations
+
+
+class InaccurateBackend:
+    """Answers with a slightly moved point flagged optimal_inaccurate (as DAQP after cycling)."""
+
+    name = "inaccurate"
+    capabilities = frozenset({"lp", "qp"})
+
+    def solve(self, problem):
+        raw = get_backend("clarabel").solve(problem)
+        return dataclasses.replace(raw, status=Status.OPTIMAL_INACCURATE)
+
+
+def test_chain_asks_the_next_backend_for_an_optimal_answer_after_an_inaccurate_one():
+    lp = ConvexProblem(q=np.array([1.0]), A=np.array([[-1.0], [1.0]]), b=np.array([1.0, 1.0]))
+    chain = FallbackChain([InaccurateBackend(), get_backend("daqp")])
+    raw = chain.solve(lp)
+    assert raw.status == Status.OPTIMAL and raw.backend == "daqp"
+    alone = FallbackChain([InaccurateBackend(), BrokenBackend()]).solve(lp)
+    assert alone.status == Status.OPTIMAL_INACCURATE and alone.backend == "inaccurate"

@@ -20,7 +20,10 @@ once with cvxpy Parameters, then re-solved; the compile time is reported on its 
 
 Metrics per cell: median and p95 time, success rate, shifted geometric mean (shift 1 ms), and
 the largest relative deviation of the cell's radius from the median radius of all strategies on
-the same problem. Outputs: ``results.csv``, ``results.json``, ``report.md``, ``time_vs_rows.png``.
+the same problem, over the answers reported ``optimal`` (a certified ``optimal_inaccurate``
+point counts as a success and is counted in ``inaccurate_rate``, not in the agreement).
+Outputs: ``results.csv``, ``results.json``, ``report.md``, ``time_vs_rows.png``, and the
+captured events under ``events/``.
 """
 
 from __future__ import annotations
@@ -38,32 +41,33 @@ from pathlib import Path
 import numpy as np
 
 from .sets.halfspace import HalfspaceSet
+from .solution import Status
 from .testing.streams import slab_set
 
 SGM_SHIFT = 1e-3
 """Shift (s) of the shifted geometric mean: times well below 1 ms count as about equal."""
 
 COLUMNS = ["family", "n", "rows", "strategy", "backend", "problems", "samples", "median_s",
-           "p95_s", "sgm_s", "success_rate", "max_rel_deviation", "compile_s"]
+           "p95_s", "sgm_s", "success_rate", "inaccurate_rate", "max_rel_deviation", "compile_s"]
 
 
 @dataclass(frozen=True)
 class Sweep:
     dims: tuple[int, ...] = (2, 4, 8, 16)
     rows: tuple[int, ...] = (100, 1_000, 5_000, 20_000)
-    problems: int = 5
-    dpp_max_rows: int = 5_000
+    problems: int = 10
+    dpp_max_rows: int = 20_000
     full_max_rows: int = 20_000
-    arm_duration: float = 1.0
+    arm_duration: float = 5.0
     arm_bandwidths: tuple[float, ...] = (math.inf, 20.0, 5.0)
-    arm_max_events: int = 12
-    headline_repeats: int = 20
+    arm_max_events: int = 20
+    headline_repeats: int = 60
 
 
 DEFAULT_SWEEP = Sweep()
 QUICK_SWEEP = Sweep(dims=(2, 4), rows=(100, 1_000), problems=3, dpp_max_rows=1_000,
                     arm_duration=0.3, arm_bandwidths=(math.inf,), arm_max_events=3,
-                    headline_repeats=5)
+                    headline_repeats=6)
 
 
 # ------------------------------------------------------------------ shared measurement pieces
@@ -87,9 +91,12 @@ def naive_cvxpy_chebyshev(G, h, lower, upper):
 
     theta, delta = cp.Variable(G.shape[1]), cp.Variable()
     norms = np.linalg.norm(G, axis=1)
-    cp.Problem(cp.Maximize(delta), [G @ theta + delta * norms <= h, theta <= upper - delta,
-                                     theta >= lower + delta]).solve(solver="CLARABEL")
-    return float(delta.value)
+    problem = cp.Problem(cp.Maximize(delta), [G @ theta + delta * norms <= h,
+                                              theta <= upper - delta, theta >= lower + delta])
+    problem.solve(solver="CLARABEL")
+    if problem.status in (cp.INFEASIBLE, cp.INFEASIBLE_INACCURATE):
+        return -math.inf  # rows with g = 0 and a negative right-hand side: empty at any δ
+    return float("nan") if delta.value is None else float(delta.value)
 
 
 def numpy_floor(raw_G, raw_h, theta) -> float:
@@ -235,11 +242,23 @@ def load_events(folder: Path, family: str) -> list[EventProblem]:
 
 # ------------------------------------------------------------------ strategies
 def _engine(backend, strategy="working_set", tie_break=False):
+    """A run reports (a correct kind of answer, the radius or NaN for an empty set): a
+    certified centre, or the status infeasible (some captured events are empty sets: that
+    is what triggers the relaxation)."""
     def run(p: EventProblem):
         sol = p.S.chebyshev_center(backend, previous=p.previous, working_set=p.hint,
                                    tie_break=tie_break, strategy=strategy)
-        return sol.ok, sol.figure
+        if sol.status == Status.INFEASIBLE:
+            return True, float("nan"), True
+        return sol.ok, sol.figure, sol.status == Status.OPTIMAL
     return run
+
+
+def _signed(value: float) -> tuple[bool, float]:
+    """A Chebyshev LP value: an answer unless NaN (no answer); a negative one (or −∞, an
+    infeasible LP) means an empty set, recorded as radius NaN."""
+    ok = not math.isnan(value)
+    return ok, value if value >= 0 else float("nan"), ok
 
 
 def strategies_for(n: int, rows: int, sweep: Sweep, dpp_cache: dict):
@@ -250,8 +269,7 @@ def strategies_for(n: int, rows: int, sweep: Sweep, dpp_cache: dict):
     def naive(p):
         S = p.S
         rows_ = S._arrays()
-        value = naive_cvxpy_chebyshev(rows_.G, rows_.h, S.lower, S.upper)
-        return math.isfinite(value), value
+        return _signed(naive_cvxpy_chebyshev(rows_.G, rows_.h, S.lower, S.upper))
 
     out = [("naive_cvxpy", "cvxpy+clarabel", naive, float("nan"))]
     if rows <= sweep.dpp_max_rows:
@@ -262,10 +280,9 @@ def strategies_for(n: int, rows: int, sweep: Sweep, dpp_cache: dict):
 
         def run_dpp(p, dpp=dpp):
             if p.rows != dpp.G.shape[0]:
-                return False, float("nan")
+                return False, float("nan"), False
             r = p.S._arrays()
-            value = dpp.solve(r.G, r.h, p.S.lower, p.S.upper)
-            return math.isfinite(value), value
+            return _signed(dpp.solve(r.G, r.h, p.S.lower, p.S.upper))
         out.append(("cvxpy_dpp", "clarabel", run_dpp, dpp.compile_time))
     if rows <= sweep.full_max_rows:
         for name in ("daqp", "clarabel", "highs"):
@@ -293,32 +310,41 @@ class CellResult:
     backend: str
     times: list[float] = field(default_factory=list)
     successes: list[bool] = field(default_factory=list)
+    exact: list[bool] = field(default_factory=list)
+    """Optimal (or proven empty), as opposed to a certified but ``optimal_inaccurate`` point."""
     radii: list[float] = field(default_factory=list)
     compile_s: float = float("nan")
 
 
 def _measure(run, problem, repeats_if_fast: int = 3):
     started = time.perf_counter()
-    ok, radius = run(problem)
+    ok, radius, exact = run(problem)
     first = time.perf_counter() - started
     times = [first]
     if first < 0.05:
         times += sample_times(lambda: run(problem), repeats_if_fast - 1)
-    return ok, radius, times
+    return ok, radius, exact, times
 
 
 def _summarise(cell: CellResult, reference: list[float]) -> dict:
     t = np.asarray(cell.times)
-    deviations = [abs(r - ref) / abs(ref) for r, ref, ok in
-                  zip(cell.radii, reference, cell.successes, strict=True)
-                  if ok and math.isfinite(ref) and ref != 0]
+    def deviations_over(flags):
+        return [abs(r - ref) / abs(ref) for r, ref, ok in
+                zip(cell.radii, reference, flags, strict=True)
+                if ok and math.isfinite(r) and math.isfinite(ref) and ref != 0]
+
+    deviations = deviations_over(cell.exact)
+    including_inaccurate = deviations_over(cell.successes)
     return {
         "family": cell.family, "n": cell.n, "rows": cell.rows, "strategy": cell.strategy,
         "backend": cell.backend, "problems": len(cell.successes), "samples": int(t.size),
         "median_s": float(np.median(t)), "p95_s": float(np.percentile(t, 95)),
         "sgm_s": float(np.exp(np.mean(np.log(t + SGM_SHIFT))) - SGM_SHIFT),
         "success_rate": float(np.mean(cell.successes)),
+        "inaccurate_rate": float(np.mean(np.array(cell.successes) & ~np.array(cell.exact))),
         "max_rel_deviation": float(max(deviations)) if deviations else float("nan"),
+        "max_rel_deviation_with_inaccurate": (float(max(including_inaccurate))
+                                              if including_inaccurate else float("nan")),
         "compile_s": cell.compile_s,
     }
 
@@ -329,8 +355,9 @@ def _cells_for(problems, strategies, meter) -> list[dict]:
                         compile_s=c) for s, b, _, c in strategies]
     for problem in problems:
         for cell, (_, _, run, _) in zip(cells, strategies, strict=True):
-            ok, radius, times = _measure(run, problem)
+            ok, radius, exact, times = _measure(run, problem)
             cell.successes.append(bool(ok))
+            cell.exact.append(bool(ok and exact))
             cell.radii.append(float(radius))
             cell.times += times
         meter.update(1)
@@ -338,33 +365,64 @@ def _cells_for(problems, strategies, meter) -> list[dict]:
     comparable = [c for c in cells if c.strategy != "default"]
     reference = []
     for i in range(len(problems)):
-        values = [c.radii[i] for c in comparable if c.successes[i]]
+        values = [c.radii[i] for c in comparable
+                  if c.exact[i] and math.isfinite(c.radii[i])]
         reference.append(float(np.median(values)) if values else float("nan"))
     summaries = [_summarise(c, reference) for c in cells]
     spread = max((abs(c.radii[i] - reference[i]) / abs(reference[i])
                   for c in comparable for i in range(len(problems))
-                  if c.successes[i] and math.isfinite(reference[i]) and reference[i] != 0),
+                  if c.exact[i] and math.isfinite(c.radii[i])
+                  and math.isfinite(reference[i]) and reference[i] != 0),
                  default=float("nan"))
+    # problems on which the strategies disagree about emptiness (some radius, some "empty")
+    empty_disagreements = sum(
+        len({math.isfinite(c.radii[i]) for c in comparable if c.successes[i]}) > 1
+        for i in range(len(problems)))
     for s in summaries:
         s["cell_max_rel_deviation"] = spread
+        s["empty_disagreements"] = empty_disagreements
     return summaries
 
 
 def headline(problems_by_rows: dict[int, list[EventProblem]], repeats: int) -> list[dict]:
-    """Engine default path vs naive cvxpy vs the NumPy floor, side by side, n = 4."""
+    """Engine default path vs naive cvxpy vs the NumPy floor, side by side, n = 4.
+
+    The floor and the engine are timed alternately, call by call, so that the machine's noise
+    (shared, 2 cores) falls on both alike; the medians are compared."""
     out = []
     for rows, problems in sorted(problems_by_rows.items()):
+        floor_times, engine_times = [], []
+        for k in range(repeats):
+            p = problems[k % len(problems)]
+            floor_times += sample_times(lambda p=p: numpy_floor(p.raw_G, p.raw_h, p.previous), 1)
+            engine_times += sample_times(lambda p=p: p.S.chebyshev_center(
+                previous=p.previous, working_set=p.hint), 1)
         p = problems[0]
-        floor = median_time(lambda p=p: numpy_floor(p.raw_G, p.raw_h, p.previous), repeats)
-        engine = median_time(lambda p=p: p.S.chebyshev_center(previous=p.previous,
-                                                             working_set=p.hint), repeats)
         r = p.S._arrays()
         naive = median_time(lambda p=p, r=r: naive_cvxpy_chebyshev(r.G, r.h, p.S.lower,
                                                                    p.S.upper), 3)
+        floor, engine = float(np.median(floor_times)), float(np.median(engine_times))
         out.append({"n": p.n, "rows": rows, "floor_s": floor, "engine_default_s": engine,
                     "naive_cvxpy_s": naive, "naive_over_engine": naive / engine,
-                    "engine_over_floor": engine / floor})
+                    "engine_over_floor": engine / floor, "samples": repeats})
     return out
+
+
+def conformance_results() -> list[dict]:
+    """Every conformance case (backend × check): passed, known difference, or failed."""
+    from .testing.conformance import ConformanceFailure, conformance_cases, run_case
+
+    results = []
+    for case_id, backend, check, known in conformance_cases():
+        try:
+            run_case(backend, check)
+            outcome, detail = "passed", ""
+        except ConformanceFailure as exc:
+            outcome = "known difference" if known else "FAILED"
+            detail = known or str(exc)
+        results.append({"case": case_id, "backend": backend, "outcome": outcome,
+                        "detail": detail})
+    return results
 
 
 def machine_info() -> dict:
@@ -419,6 +477,7 @@ def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: boo
         meter.close()
     heads = headline(headline_problems, sweep.headline_repeats)
     result = {"machine": machine_info(), "seed": seed, "quick": quick,
+              "conformance": conformance_results(),
               "sweep": {k: list(v) if isinstance(v, tuple) else v
                         for k, v in sweep.__dict__.items()},
               "wall_time_s": time.perf_counter() - started, "headline": heads, "cells": cells,
@@ -482,20 +541,40 @@ def render_report(result: dict) -> str:
         lines.append(f"| {h['rows']} | {_ms(h['floor_s'])} | {_ms(h['engine_default_s'])} | "
                      f"{_ms(h['naive_cvxpy_s'])} | {h['naive_over_engine']:.0f}× | "
                      f"{h['engine_over_floor']:.2f}× |")
+    lines += ["", "## Conformance kit (`unfalsified_opt.testing.conformance`)", ""]
+    backends = sorted({r["backend"] for r in result["conformance"]})
+    for backend in backends:
+        rows = [r for r in result["conformance"] if r["backend"] == backend]
+        passed = sum(r["outcome"] == "passed" for r in rows)
+        lines.append(f"- **{backend}**: {passed}/{len(rows)} checks passed"
+                     + "".join(f"; `{r['case']}`: {r['outcome']} — {r['detail']}"
+                               for r in rows if r["outcome"] != "passed"))
     comparable = [c for c in result["cells"] if c["strategy"] != "default"
                   and math.isfinite(c["max_rel_deviation"])]
     worst = max((c["max_rel_deviation"] for c in comparable), default=float("nan"))
+    per_cell = {(c["family"], c["n"], c["rows"]): c["empty_disagreements"]
+                for c in result["cells"]}
+    disagreements = sum(per_cell.values())
+    inaccurate = sum(round(c["inaccurate_rate"] * c["problems"]) for c in result["cells"])
+    worst_all = max((c["max_rel_deviation_with_inaccurate"] for c in result["cells"]
+                     if c["strategy"] != "default"
+                     and math.isfinite(c["max_rel_deviation_with_inaccurate"])),
+                    default=float("nan"))
     lines += ["", "## Radius agreement", "",
               f"Largest relative deviation of any strategy × backend from the per-problem median "
-              f"radius (tie-break off, every problem they all solve): **{worst:.2e}**.", "",
+              f"radius (tie-break off, answers reported optimal, every problem they all solve): "
+              f"**{worst:.2e}**. Certified but `optimal_inaccurate` answers: **{inaccurate}** "
+              f"(strategy × backend × problem); counting them too, the largest deviation is "
+              f"{worst_all:.2e}. "
+              f"Problems on which they disagree about emptiness: **{disagreements}**.", "",
               "## All cells", "",
               "| family | n | rows | strategy | backend | median (ms) | p95 (ms) | sgm (ms) | "
-              "success | max rel. dev. | compile (s) |", "|" + "---|" * 11]
+              "success | inaccurate | max rel. dev. | compile (s) |", "|" + "---|" * 12]
     for c in result["cells"]:
         compile_s = "" if not math.isfinite(c["compile_s"]) else f"{c['compile_s']:.2f}"
         lines.append(f"| {c['family']} | {c['n']} | {c['rows']} | {c['strategy']} | "
                      f"{c['backend']} | {_ms(c['median_s'])} | {_ms(c['p95_s'])} | "
-                     f"{_ms(c['sgm_s'])} | {c['success_rate']:.0%} | "
+                     f"{_ms(c['sgm_s'])} | {c['success_rate']:.0%} | {c['inaccurate_rate']:.0%} | "
                      f"{c['max_rel_deviation']:.1e} | {compile_s} |")
     lines += ["", "![time against rows](time_vs_rows.png)", ""]
     return "\n".join(lines)

@@ -13,9 +13,6 @@ rules hand them to Clarabel and report ``highs+clarabel``).
 
 from __future__ import annotations
 
-import contextlib
-import os
-import sys
 import time
 from dataclasses import dataclass
 
@@ -23,6 +20,7 @@ import numpy as np
 
 from ..errors import SolverBackendError
 from ..solution import Status
+from ._quiet import quiet_stdout
 from .base import ConvexProblem, RawResult, WarmStart
 
 
@@ -146,15 +144,6 @@ def _add_rows(h, A: np.ndarray, b: np.ndarray, inf: float) -> None:
 
 
 def _quiet_highs(highspy):
-    """A new HiGHS instance. Its constructor writes a banner to the process's stdout (file
-    descriptor 1, not ``sys.stdout``) before any option can be set; it is discarded."""
-    with contextlib.suppress(OSError), open(os.devnull, "wb") as null:
-        sys.stdout.flush()
-        saved = os.dup(1)
-        try:
-            os.dup2(null.fileno(), 1)
-            return highspy.Highs()
-        finally:
-            os.dup2(saved, 1)
-            os.close(saved)
-    return highspy.Highs()
+    """A new HiGHS instance, without the banner its constructor writes to stdout."""
+    with quiet_stdout():
+        return highspy.Highs()

@@ -30,6 +30,7 @@ import numpy as np
 
 from ..errors import SolverBackendError
 from ..solution import Status
+from ._quiet import quiet_stdout
 from .base import ConvexProblem, RawResult, WarmStart
 from .clarabel_ import _zero_csc, dense_to_csc
 
@@ -72,7 +73,8 @@ class OsqpBackend:
                     and warm.x.shape == (k,):
                 solver.warm_start(x=warm.x, y=warm.mapped_duals(m))
             setup = time.perf_counter() - started
-            res = solver.solve(raise_error=False)
+            with quiet_stdout():  # "Polishing not needed" is printed whatever verbose says
+                res = solver.solve(raise_error=False)
         except Exception as exc:
             raise SolverBackendError(
                 f"osqp failed on a {problem.kind} with {m} rows: {exc}. Try solver='clarabel'."
