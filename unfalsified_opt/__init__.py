@@ -13,7 +13,13 @@ from .errors import (
     UnknownOptionError,
     UnknownSolverError,
 )
-from .select import ChebyshevRule, ProjectionRule
+from .select import (
+    ChebyshevRule,
+    DeepestPointRule,
+    DeepProjectionRule,
+    ProjectionRule,
+    QuadraticProjectionRule,
+)
 from .sets import (
     DEFAULT_TOL,
     BoundingBox,
@@ -34,10 +40,13 @@ __all__ = [
     "DEFAULT_TOL",
     "BoundingBox",
     "ChebyshevRule",
+    "DeepProjectionRule",
+    "DeepestPointRule",
     "EmptySetError",
     "HalfspaceSet",
     "InvalidInputError",
     "ProjectionRule",
+    "QuadraticProjectionRule",
     "PruningError",
     "QuadraticSet",
     "QuadraticViolation",
