@@ -30,6 +30,7 @@ from ..solvers import Backend, ConvexProblem, WarmStart, accepts_warm_start
 INITIAL_SIZE = 32
 MAX_ADD = 16
 MAX_ROUNDS = 100
+MAX_REFINE = 2
 TRUST = 1e3
 
 
@@ -86,9 +87,19 @@ def solve(
     tol: float,
     max_add: int = MAX_ADD,
     max_rounds: int = MAX_ROUNDS,
+    rhs_scale: float = 0.0,
 ) -> Outcome:
-    """Run constraint generation; ``violation(x)`` returns the violation of every stored row."""
+    """Run constraint generation; ``violation(x)`` returns the violation of every stored row.
+
+    ``rhs_scale`` converts a violation into the units of ``rows_b`` (1/σ for the shifted,
+    scaled coordinates). When it is given and only working-set rows are violated (the backend's
+    own tolerance, relative to the scaled data, exceeds ``tol``), those rows are tightened by
+    their violation and the round repeated, up to ``MAX_REFINE`` times: iterative refinement,
+    so that the answer meets ``tol`` instead of being reported inaccurate.
+    """
     ws = np.asarray(working_set, dtype=np.int64)
+    tighten: dict[int, float] = {}
+    refinements = 0
     out = Outcome(Status.SOLVER_ERROR, None, ws, False)
     trust = TRUST
     warm_capable = accepts_warm_start(backend)
@@ -98,7 +109,11 @@ def solve(
         clipped = fixed_b > trust
         fixed_used = np.minimum(fixed_b, trust)
         A = np.vstack([fixed_A, rows_A(ws)]) if ws.size else fixed_A
-        b = np.concatenate([fixed_used, rows_b(ws)]) if ws.size else fixed_used
+        b_rows = rows_b(ws) if ws.size else np.zeros(0)
+        b_true = np.concatenate([fixed_b, b_rows])
+        if tighten:
+            b_rows = b_rows - rhs_scale * np.array([tighten.get(int(i), 0.0) for i in ws])
+        b = np.concatenate([fixed_used, b_rows])
         problem = ConvexProblem(q=q, A=A, b=b, P=P)
         raw = backend.solve(problem, warm=warm) if warm is not None else backend.solve(problem)
         out.n_solves += 1
@@ -108,6 +123,9 @@ def solve(
         out.iterations += raw.iterations
         out.status = raw.status
         out.working_set = ws
+        if tighten and not raw.status.has_solution:
+            out.status = Status.OPTIMAL_INACCURATE  # the refinement, not the problem, failed:
+            return out  # keep the previous round's point (the callers' checks refer to it)
         if raw.status == Status.INFEASIBLE and np.any(clipped):
             trust *= 100.0  # the trust region, not the problem, may exclude every point
             continue
@@ -116,8 +134,7 @@ def solve(
             return out
         out.x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
         out.objective = raw.objective
-        out.A, out.duals = A, raw.duals
-        out.b = np.concatenate([fixed_b, b[fixed_b.shape[0]:]])
+        out.A, out.b, out.duals = A, b_true, raw.duals  # b_true: dual bounds need the real rows
         if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
                                       <= 1e-6 * trust):
             trust *= 100.0
@@ -131,6 +148,11 @@ def solve(
             return out
         fresh = np.setdiff1d(violated, ws, assume_unique=True)
         if fresh.size == 0:
+            if rhs_scale > 0 and refinements < MAX_REFINE:
+                refinements += 1
+                for i in violated:
+                    tighten[int(i)] = tighten.get(int(i), 0.0) + float(v[i]) + tol
+                continue
             out.status = Status.OPTIMAL_INACCURATE
             return out
         if fresh.size > max_add:

@@ -55,7 +55,8 @@ def bounding_box(S, *, solver=None, tol=1e-8, enlarge=0.0) -> BoundingBox:
             out = ws.solve(backend, q=q, P=None, fixed_A=box_A, fixed_b=box_b,
                            rows_A=lambda idx: rows.G[idx],
                            rows_b=lambda idx: slack_c[idx] / sigma,
-                           violation=violation, working_set=start_ws, tol=tol)
+                           violation=violation, working_set=start_ws, tol=tol,
+                           rhs_scale=1.0 / sigma)
             n_solves += out.n_solves
             if out.status == Status.INFEASIBLE:
                 return BoundingBox("infeasible", None, None, time.perf_counter() - started,

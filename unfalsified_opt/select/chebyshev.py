@@ -61,7 +61,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
         fixed_A=np.hstack([box_A, np.ones((2 * n, 1))]), fixed_b=box_b,
         rows_A=lambda idx: np.hstack([rows.G[idx], rows.kappa[idx, None]]),
         rows_b=lambda idx: slack_c[idx] / sigma,
-        violation=stage1_violation, working_set=start_ws, tol=tol,
+        violation=stage1_violation, working_set=start_ws, tol=tol, rhs_scale=1.0 / sigma,
     )
     timing = [out1]
     if out1.status == Status.INFEASIBLE or (out1.x is not None and sigma * out1.x[n] < -tol):
@@ -93,6 +93,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
             rows_A=lambda idx: rows.G[idx],
             rows_b=lambda idx: (slack_c[idx] - rows.kappa[idx] * delta2) / sigma,
             violation=stage2_violation, working_set=final_ws, tol=tol,
+            rhs_scale=1.0 / sigma,
         )
         timing.append(out2)
         if out2.x is not None and out2.status.has_solution:

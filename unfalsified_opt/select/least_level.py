@@ -52,7 +52,7 @@ def least_level(S, *, solver=None, previous=None, tol=1e-8) -> Solution:
                    rows_A=lambda idx: np.hstack([rows.G[idx],
                                                  -(gamma_s / sigma) * rows.w[idx, None]]),
                    rows_b=lambda idx: -(excess_c[idx] + hard_margin[idx]) / sigma,
-                   violation=violation, working_set=start_ws, tol=tol)
+                   violation=violation, working_set=start_ws, tol=tol, rhs_scale=1.0 / sigma)
     common = dict(solver=ws.answered_by(out), setup_time=out.setup_time, solve_time=out.solve_time,
                   iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:

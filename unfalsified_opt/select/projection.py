@@ -37,7 +37,7 @@ def project(S, theta, *, solver=None, margin=1e-7, tol=1e-8) -> Solution:
     out = ws.solve(backend, q=np.zeros(S.n), P=np.eye(S.n), fixed_A=box_A, fixed_b=box_b,
                    rows_A=lambda idx: rows.G[idx],
                    rows_b=lambda idx: (slack0[idx] - rows.kappa[idx] * margin) / sigma,
-                   violation=violation, working_set=start_ws, tol=tol)
+                   violation=violation, working_set=start_ws, tol=tol, rhs_scale=1.0 / sigma)
     common = dict(solver=ws.answered_by(out), setup_time=out.setup_time, solve_time=out.solve_time,
                   iterations=out.iterations, n_solves=out.n_solves)
     if out.x is None:
