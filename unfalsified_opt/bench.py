@@ -185,16 +185,9 @@ class RecordingRule:
 
 
 def capture_robot_arm(folder: Path, sweep: Sweep) -> list[Path]:
-    """Run the robot-arm scenario once per actuator bandwidth with a recording rule.
-
-    The scenario has no hook for a custom rule, so its module-level ``make_rule`` reference is
-    wrapped for the duration of each run (restored afterwards); neither the loop nor the
-    scenario is changed."""
-    from unittest import mock
-
+    """Run the robot-arm scenario once per actuator bandwidth with a recording rule."""
     from .config import apply_overrides, load_config
     from .scenarios import robot_arm
-    from .select.rules import make_rule
 
     config = apply_overrides(load_config("robot-arm"),
                              [f"simulation.duration={sweep.arm_duration}"])
@@ -202,15 +195,8 @@ def capture_robot_arm(folder: Path, sweep: Sweep) -> list[Path]:
     for bandwidth in sweep.arm_bandwidths:
         label = "ideal" if math.isinf(bandwidth) else f"{bandwidth:g}Hz"
         target = Path(folder) / label
-        recorders = []
-
-        def recording(name, solver=None, target=target, recorders=recorders, **options):
-            rule = RecordingRule(make_rule(name, solver, **options), target)
-            recorders.append(rule)
-            return rule
-
-        with mock.patch.object(robot_arm, "make_rule", recording):
-            robot_arm.simulate_case(config, robot_arm.ArmCase("unfalsified", bandwidth))
+        robot_arm.simulate_case(config, robot_arm.ArmCase("unfalsified", bandwidth),
+                                wrap_rule=lambda rule, target=target: RecordingRule(rule, target))
         _keep_evenly_spaced(target, sweep.arm_max_events)
         folders.append(target)
     return folders

@@ -97,8 +97,9 @@ def _rule(cfg: dict, solver):
 
 
 def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
-                  progress=None) -> CaseResult:
-    """Run one controller × actuator case. ``progress(k)`` is called every 100 samples."""
+                  progress=None, wrap_rule=None) -> CaseResult:
+    """Run one controller × actuator case. ``progress(k)`` is called every 100 samples;
+    ``wrap_rule(rule)`` may wrap the configured selection rule (e.g. to record events)."""
     started = time.perf_counter()
     sim, plant, traj = config["simulation"], config["plant"], config["trajectory"]
     dt = float(sim["dt"])
@@ -152,7 +153,8 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
         elif cfg["prior"] != "none":
             raise InvalidInputError(f"unknown prior {cfg['prior']!r}; use 'none' or 'inertia'")
         supervisor = Supervisor(S, np.asarray(cfg["theta0"], dtype=float), SupervisorConfig(
-            rule=_rule(cfg, solver), empty_policy=cfg["empty_policy"],
+            rule=_rule(cfg, solver) if wrap_rule is None else wrap_rule(_rule(cfg, solver)),
+            empty_policy=cfg["empty_policy"],
             delay=float(cfg["delay"]), relax_margin=float(cfg["relax_margin"]),
             relax_selection=cfg["relax_selection"], window=float(cfg["window"])))
         reset_steps = int(round(float(cfg["reset_period"]) / dt))
