@@ -626,7 +626,7 @@ def test_an_lp_only_backend_hands_the_qps_to_clarabel():
     assert S.chebyshev_center("highs").solver == "highs+clarabel"
     assert S.chebyshev_center("highs", tie_break=False).solver == "highs"
     assert S.project([20.0, 5.0], "highs").solver == "clarabel"
-    with pytest.raises(SolverBackendError, match="LPs only"):
+    with pytest.raises(SolverBackendError, match="does not solve qp problems"):
         get_backend("highs").solve(ConvexProblem(q=np.zeros(1), A=np.ones((1, 1)),
                                                  b=np.ones(1), P=np.eye(1)))
 

@@ -139,3 +139,15 @@ def test_chain_asks_the_next_backend_for_an_optimal_answer_after_an_inaccurate_o
     assert raw.status == Status.OPTIMAL and raw.backend == "daqp"
     alone = FallbackChain([InaccurateBackend(), BrokenBackend()]).solve(lp)
     assert alone.status == Status.OPTIMAL_INACCURATE and alone.backend == "inaccurate"
+
+
+def test_second_order_cones_go_only_to_backends_that_solve_them():
+    from unfalsified_opt.testing.conformance import _inscribed_ball
+
+    lens = _inscribed_ball([(np.eye(2), [0.5, 0.0]), (np.eye(2), [-0.5, 0.0])])
+    assert lens.kind == "socp"
+    for name in ("daqp", "highs"):
+        with pytest.raises(SolverBackendError, match="does not solve socp problems"):
+            get_backend(name).solve(lens)
+    raw = get_backend(None).solve(lens)  # the default chain skips DAQP for cones
+    assert raw.backend == "clarabel" and np.allclose(raw.x, [0.0, 0.0, 0.5], atol=1e-6)

@@ -31,9 +31,15 @@ class ConvexProblem:
     A: np.ndarray
     b: np.ndarray
     P: np.ndarray | None = None
+    cones: tuple = ()
+    """Second-order cones, each a pair (F, g) requiring s = g − F x to satisfy
+    s₀ ≥ ‖s₁:‖ (what an ellipse or a disc constraint becomes). Only backends with the
+    ``"soc"`` capability accept them."""
 
     @property
     def kind(self) -> str:
+        if self.cones:
+            return "socp"
         return "lp" if self.P is None else "qp"
 
     @property
@@ -94,10 +100,21 @@ class Backend(Protocol):
     """What a solver adapter provides. One file per backend, one entry in the registry."""
 
     name: str
-    capabilities: frozenset[str]  # subset of {"lp", "qp", "warm_start"}
+    capabilities: frozenset[str]  # subset of {"lp", "qp", "socp", "warm_start"}
 
     def solve(self, problem: ConvexProblem) -> RawResult: ...
 
 
 def accepts_warm_start(backend) -> bool:
     return "warm_start" in backend.capabilities
+
+
+def ensure_capable(backend, problem: ConvexProblem) -> None:
+    """Refuse a problem class the backend does not solve, rather than ignore part of it."""
+    if problem.kind not in backend.capabilities:
+        from ..errors import SolverBackendError
+
+        raise SolverBackendError(
+            f"{backend.name} does not solve {problem.kind} problems "
+            f"(it solves {', '.join(sorted(backend.capabilities - {'warm_start'}))}); "
+            "try solver='clarabel'")

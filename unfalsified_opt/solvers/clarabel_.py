@@ -26,7 +26,7 @@ _STATUS = {
 
 class ClarabelBackend:
     name = "clarabel"
-    capabilities = frozenset({"lp", "qp"})
+    capabilities = frozenset({"lp", "qp", "socp"})
 
     def __init__(self, tolerance: float = 1e-9, max_iter: int = 200):
         import clarabel
@@ -44,10 +44,16 @@ class ClarabelBackend:
         started = time.perf_counter()
         k = problem.n_variables
         P = _zero_csc(k) if problem.P is None else dense_to_csc(np.triu(problem.P))
-        A = dense_to_csc(problem.A)
+        A_rows, b_rows = [problem.A], [problem.b]
         cones = [self._clarabel.NonnegativeConeT(problem.n_rows)]
+        for F, g in problem.cones:
+            A_rows.append(np.atleast_2d(F))
+            b_rows.append(np.atleast_1d(g))
+            cones.append(self._clarabel.SecondOrderConeT(len(b_rows[-1])))
+        A = dense_to_csc(np.vstack(A_rows) if problem.cones else problem.A)
+        b = np.concatenate(b_rows) if problem.cones else problem.b
         try:
-            solver = self._clarabel.DefaultSolver(P, problem.q, A, problem.b, cones, self._settings)
+            solver = self._clarabel.DefaultSolver(P, problem.q, A, b, cones, self._settings)
             setup = time.perf_counter() - started
             raw = solver.solve()
         except Exception as exc:  # a Rust panic surfaces as a generic exception
@@ -66,7 +72,7 @@ class ClarabelBackend:
             iterations=int(raw.iterations),
             setup_time=setup,
             solve_time=float(raw.solve_time),
-            duals=np.asarray(raw.z, dtype=float) if x is not None else None,
+            duals=np.asarray(raw.z, dtype=float)[: problem.n_rows] if x is not None else None,
         )
 
 

@@ -16,7 +16,7 @@ from .base import ConvexProblem, RawResult
 
 
 class CvxpyBackend:
-    capabilities = frozenset({"lp", "qp"})
+    capabilities = frozenset({"lp", "qp", "socp"})
 
     def __init__(self, inner_solver: str = "CLARABEL"):
         import cvxpy
@@ -54,7 +54,8 @@ class CvxpyBackend:
         if problem.P is not None:
             objective = objective + 0.5 * cp.quad_form(x, cp.psd_wrap(problem.P))
         rows = problem.A @ x <= problem.b
-        prob = cp.Problem(cp.Minimize(objective), [rows])
+        cones = [cp.SOC(g[0] - F[0] @ x, g[1:] - F[1:] @ x) for F, g in problem.cones]
+        prob = cp.Problem(cp.Minimize(objective), [rows, *cones])
         try:
             prob.solve(solver=self._inner, **self._options)
         except cp.error.SolverError as exc:

@@ -14,7 +14,7 @@ import numpy as np
 
 from ..errors import SolverBackendError
 from ..solution import Status
-from .base import ConvexProblem, RawResult
+from .base import ConvexProblem, RawResult, ensure_capable
 
 # DAQP exit flags (daqp/include/constants.h).
 _STATUS = {
@@ -39,6 +39,7 @@ class DaqpBackend:
         self._settings = {"primal_tol": tolerance, "iter_limit": iter_limit}
 
     def solve(self, problem: ConvexProblem) -> RawResult:
+        ensure_capable(self, problem)
         k = problem.n_variables
         H = np.zeros((k, k)) if problem.P is None else _buffer(problem.P)
         started = time.perf_counter()

@@ -21,7 +21,7 @@ import numpy as np
 from ..errors import SolverBackendError
 from ..solution import Status
 from ._quiet import quiet_stdout
-from .base import ConvexProblem, RawResult, WarmStart
+from .base import ConvexProblem, RawResult, WarmStart, ensure_capable
 
 
 @dataclass
@@ -54,10 +54,7 @@ class HighsBackend:
         }
 
     def solve(self, problem: ConvexProblem, warm: WarmStart | None = None) -> RawResult:
-        if problem.P is not None:
-            raise SolverBackendError(
-                "highs solves LPs only; use solver='clarabel' (or 'osqp') for this QP."
-            )
+        ensure_capable(self, problem)
         started = time.perf_counter()
         try:
             state = self._reuse(problem, warm)

@@ -31,7 +31,7 @@ import numpy as np
 from ..errors import SolverBackendError
 from ..solution import Status
 from ._quiet import quiet_stdout
-from .base import ConvexProblem, RawResult, WarmStart
+from .base import ConvexProblem, RawResult, WarmStart, ensure_capable
 from .clarabel_ import _zero_csc, dense_to_csc
 
 
@@ -61,6 +61,7 @@ class OsqpBackend:
         }
 
     def solve(self, problem: ConvexProblem, warm: WarmStart | None = None) -> RawResult:
+        ensure_capable(self, problem)
         started = time.perf_counter()
         k, m = problem.n_variables, problem.n_rows
         P = _zero_csc(k) if problem.P is None else dense_to_csc(np.triu(problem.P))

@@ -12,8 +12,9 @@ Problems (all in the θ-space of a ``HalfspaceSet``): a box, corner simplices in
 dimensions, a degenerate square (repeated rows, more active rows than variables at the centre),
 a thin slab (radius 5e-5 in a box of 10), disjoint slabs (empty at level 1, least level 2), and,
 for QP-capable backends, projections with known nearest points (including a narrow wedge far
-outside the engine's trust region). Ellipse intersections need
-``QuadraticSet`` (issue 3) and are pending.
+outside the engine's trust region), and for SOCP-capable backends intersections of discs and
+ellipses (largest inscribed ball with a known centre and radius, and a disjoint pair that must
+be reported infeasible).
 """
 
 from __future__ import annotations
@@ -223,6 +224,40 @@ def check_warm_start_reproduces_cold(backend) -> None:
                f"{kind}: re-used warm state gave {reused.status} {reused.x}")
 
 
+def _inscribed_ball(discs) -> ConvexProblem:
+    """max δ s.t. the ball (x, δ) lies in every ellipse {‖D(x − c)‖ ≤ 1} with ‖D‖₂ = 1, i.e.
+    ‖D(x − c)‖ ≤ 1 − δ: one second-order cone (1 − δ, D(x − c)) per ellipse; δ ≤ 10."""
+    cones = []
+    for D, c in discs:
+        D, c = np.asarray(D, float), np.asarray(c, float)
+        F = np.zeros((3, 3))
+        F[0, 2] = 1.0  # s₀ = 1 − δ
+        F[1:, :2] = -D  # s₁: = D(x − c) = −(−D)x − Dc
+        cones.append((F, np.concatenate([[1.0], -D @ c])))
+    return ConvexProblem(q=np.array([0.0, 0.0, -1.0]), A=np.array([[0.0, 0.0, 1.0]]),
+                         b=np.array([10.0]), cones=tuple(cones))
+
+
+def check_second_order_cones(backend) -> None:
+    """Ellipse and disc intersections: the lens of two unit discs at (±0.5, 0) holds a ball of
+    radius 0.5 at the origin; the ellipses x²/4 + y² ≤ 1 and x² + y²/4 ≤ 1 hold one of radius 1
+    there; two discs of radius 0.5 at (±2, 0) have no common point (infeasible)."""
+    lens = _inscribed_ball([(np.eye(2), [0.5, 0.0]), (np.eye(2), [-0.5, 0.0])])
+    ellipses = _inscribed_ball([(np.diag([0.5, 1.0]), [0.0, 0.0]),
+                                (np.diag([1.0, 0.5]), [0.0, 0.0])])
+    for name, problem, radius in (("lens", lens, 0.5), ("ellipses", ellipses, 1.0)):
+        raw = backend.solve(problem)
+        _check(raw.status == Status.OPTIMAL and raw.x is not None, f"{name}: {raw.status}")
+        _check(np.allclose(raw.x, [0.0, 0.0, radius], atol=1e-6),
+               f"{name}: {raw.x}, expected centre (0, 0) and radius {radius}")
+    disjoint = _inscribed_ball([(np.eye(2), [2.0, 0.0]), (np.eye(2), [-2.0, 0.0])])
+    disjoint = ConvexProblem(q=np.zeros(3), A=np.array([[0.0, 0.0, -1.0]]),
+                             b=np.array([-0.5]), cones=disjoint.cones)  # δ ≥ 0.5: radius-½ discs
+    raw = backend.solve(disjoint)
+    _check(raw.status == Status.INFEASIBLE and raw.x is None,
+           f"disjoint discs: status {raw.status}")
+
+
 CHECKS = {
     "chebyshev_radius": check_chebyshev_radius,
     "tie_break_depth": check_tie_break_depth,
@@ -231,6 +266,7 @@ CHECKS = {
     "raw_lp_answer_and_duals": check_raw_lp_answer_and_duals,
     "timings": check_timings,
     "warm_start_reproduces_cold": check_warm_start_reproduces_cold,
+    "second_order_cones": check_second_order_cones,
 }
 
 KNOWN_DIFFERENCES: dict[tuple[str, str], str] = {
@@ -267,6 +303,8 @@ def conformance_cases() -> list[tuple[str, str, Callable[[object], None], str | 
             if check_name == "projection" and "qp" not in capabilities:
                 continue
             if check_name == "warm_start_reproduces_cold" and "warm_start" not in capabilities:
+                continue
+            if check_name == "second_order_cones" and "socp" not in capabilities:
                 continue
             cases.append((f"{backend_name}-{check_name}", backend_name, check,
                           KNOWN_DIFFERENCES.get((backend_name, check_name))))
