@@ -35,3 +35,9 @@ def test_quick_sweep_writes_csv_json_report_plot_and_captured_events(tmp_path, c
     meta = json.loads(events[0].with_suffix(".json").read_text())
     S = HalfspaceSet.load(events[0])
     assert S.n_constraints == meta["rows"] and len(meta["previous"]) == 4
+    # quadratic event problems from a spacecraft run, each selection certified
+    quadratic = {c["strategy"]: c for c in result["quadratic"]}
+    assert set(quadratic) == {"deepest", "deepest_cold", "projection"}
+    assert all(c["events"] >= 1 and c["certified_rate"] == 1.0 for c in quadratic.values())
+    assert quadratic["deepest"]["hint_vs_cold_max_rel"] <= 1e-6  # the hint changes speed only
+    assert "Quadratic event problems (spacecraft)" in report

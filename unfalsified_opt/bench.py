@@ -8,7 +8,10 @@ Problem families
 - ``robot-arm/<actuator>``: event problems captured from real ``robot-arm`` runs by a recording
   selection rule (:class:`RecordingRule`), saved as ``event_NNNN.npz`` (``HalfspaceSet.save``, an
   exact round trip, no pickle) plus ``event_NNNN.json`` (``previous`` θ, ``hint`` rows, rule,
-  rows, level). ``spacecraft`` problems are pending (quadratic sets, issue 3).
+  rows, level).
+- ``spacecraft/azimuth``: quadratic event problems (``QuadraticSet.save``) captured the same way
+  from a spacecraft run started at :data:`SPACECRAFT_START`, timed for the quadratic selection
+  strategies (deepest point with and without the hint, projection).
 
 Strategies (the figure of merit is the Chebyshev radius δ*, without tie-break so that every
 strategy solves the same problem; ``default`` is the loop's own path, tie-break on, whose radius
@@ -62,12 +65,21 @@ class Sweep:
     arm_bandwidths: tuple[float, ...] = (math.inf, 20.0, 5.0)
     arm_max_events: int = 20
     headline_repeats: int = 60
+    spacecraft_duration: float = 10.0
+    spacecraft_max_events: int = 12
+    spacecraft_repeats: int = 2
 
 
 DEFAULT_SWEEP = Sweep()
 QUICK_SWEEP = Sweep(dims=(2, 4), rows=(100, 1_000), problems=3, dpp_max_rows=1_000,
                     arm_duration=0.3, arm_bandwidths=(math.inf,), arm_max_events=3,
-                    headline_repeats=6)
+                    headline_repeats=6, spacecraft_duration=8.0, spacecraft_max_events=2,
+                    spacecraft_repeats=1)
+
+SPACECRAFT_START = (1e-4, 0.0)
+"""θ̂(0) of the captured spacecraft run: an undamped high-gain PD that the data falsify within
+seconds. With the scenario's own nominal controller the data falsify nothing (docs/spacecraft.md),
+so there would be no event problems to measure."""
 
 
 # ------------------------------------------------------------------ shared measurement pieces
@@ -179,7 +191,8 @@ class RecordingRule:
         stem.with_suffix(".json").write_text(json.dumps({
             "previous": np.asarray(previous, dtype=float).tolist(),
             "hint": None if hint is None else np.asarray(hint).astype(int).tolist(),
-            "rule": self.inner.name, "rows": S.n_constraints, "level": S.level}))
+            "rule": self.inner.name, "rows": S.n_constraints,
+            "level": getattr(S, "level", 1.0)}))
         self.count += 1
         return self.inner.select(S, previous, hint)
 
@@ -212,6 +225,69 @@ def _keep_evenly_spaced(folder: Path, keep: int) -> None:
         if i not in chosen:
             npz.unlink()
             npz.with_suffix(".json").unlink()
+
+
+def capture_spacecraft(folder: Path, sweep: Sweep, seed: int) -> Path:
+    """Run the spacecraft azimuth channel from :data:`SPACECRAFT_START` with a recording rule:
+    quadratic event problems (``QuadraticSet.save``, npz + JSON as for the robot arm)."""
+    from .config import apply_overrides, load_config
+    from .scenarios import spacecraft
+
+    config = apply_overrides(load_config("spacecraft"), [
+        f"simulation.duration={sweep.spacecraft_duration}",
+        f"unfalsified.nominal_theta={list(SPACECRAFT_START)}"])
+    target = Path(folder)
+    spacecraft.simulate_channel(config, "azimuth", rng=np.random.default_rng(seed),
+                                wrap_rule=lambda rule: RecordingRule(rule, target))
+    _keep_evenly_spaced(target, sweep.spacecraft_max_events)
+    return target
+
+
+def quadratic_cells(folder: Path, repeats: int, meter) -> list[dict]:
+    """Time the quadratic selection strategies on captured events: the deepest point with the
+    previous event's hint (what the loop runs), without it (cold), and the projection of the
+    falsified controller; each answer is certified or counted as a failure."""
+    from .sets.quadratic import QuadraticSet
+
+    events = []
+    for npz in sorted(Path(folder).glob("event_*.npz")):
+        meta = json.loads(npz.with_suffix(".json").read_text())
+        hint = None if meta["hint"] is None else np.asarray(meta["hint"], dtype=np.int64)
+        events.append((QuadraticSet.load(npz), np.asarray(meta["previous"]), hint))
+    strategies = {
+        "deepest": lambda Q, prev, hint: Q.deepest_point(previous=prev, working_set=hint),
+        "deepest_cold": lambda Q, prev, hint: Q.deepest_point(previous=prev),
+        "projection": lambda Q, prev, hint: Q.project(prev),
+    }
+    cells = []
+    for name, run in strategies.items():
+        times, ok, figures = [], 0, []
+        for Q, prev, hint in events:
+            samples = []
+            for _ in range(repeats):
+                started = time.perf_counter()
+                sol = run(Q, prev, hint)
+                samples.append(time.perf_counter() - started)
+            times.append(float(np.median(samples)))
+            ok += int(sol.ok)
+            figures.append(sol.figure if sol.ok else float("nan"))
+        meter.update(len(events))
+        rows = [Q.n_constraints for Q, _, _ in events]
+        cells.append({"family": "spacecraft/azimuth", "strategy": name, "backend": "newton",
+                      "events": len(events), "rows_median": float(np.median(rows)) if rows
+                      else float("nan"), "rows_max": max(rows, default=0),
+                      "median_s": float(np.median(times)) if times else float("nan"),
+                      "p95_s": float(np.percentile(times, 95)) if times else float("nan"),
+                      "max_s": max(times, default=float("nan")),
+                      "certified_rate": ok / len(events) if events else float("nan"),
+                      "figures": figures})
+    by_name = {c["strategy"]: np.asarray(c["figures"]) for c in cells}
+    both = np.isfinite(by_name["deepest"]) & np.isfinite(by_name["deepest_cold"])
+    spread = (np.abs(by_name["deepest"][both] - by_name["deepest_cold"][both])
+              / np.maximum(np.abs(by_name["deepest_cold"][both]), 1e-300))
+    for c in cells:
+        c["hint_vs_cold_max_rel"] = float(np.max(spread)) if spread.size else float("nan")
+    return cells
 
 
 def load_events(folder: Path, family: str) -> list[EventProblem]:
@@ -444,8 +520,10 @@ def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: boo
     arm_folders = capture_robot_arm(out / "events" / "robot-arm", sweep)
     arm = [(f"robot-arm/{f.name}", load_events(f, f"robot-arm/{f.name}")) for f in arm_folders]
     arm = [(name, problems) for name, problems in arm if problems]
+    spacecraft_folder = capture_spacecraft(out / "events" / "spacecraft", sweep, seed)
+    n_spacecraft = len(list(spacecraft_folder.glob("event_*.npz")))
     total = (len(sweep.dims) * len(sweep.rows) * sweep.problems
-             + sum(len(p) for _, p in arm))
+             + sum(len(p) for _, p in arm) + 3 * n_spacecraft)
     meter = progress_meter(total, "bench", progress)
     cells, dpp_cache, headline_problems = [], {}, {}
     try:
@@ -459,6 +537,7 @@ def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: boo
             cells += _cells_for(problems, strategies_for(4, problems[0].rows,
                                                           Sweep(dpp_max_rows=0), dpp_cache),
                                 meter)
+        quadratic = quadratic_cells(spacecraft_folder, sweep.spacecraft_repeats, meter)
     finally:
         meter.close()
     heads = headline(headline_problems, sweep.headline_repeats)
@@ -467,7 +546,7 @@ def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: boo
               "sweep": {k: list(v) if isinstance(v, tuple) else v
                         for k, v in sweep.__dict__.items()},
               "wall_time_s": time.perf_counter() - started, "headline": heads, "cells": cells,
-              "pending": ["spacecraft event problems (quadratic sets, issue 3)"]}
+              "quadratic": quadratic}
     _write(out, result)
     return result
 
@@ -518,7 +597,7 @@ def render_report(result: dict) -> str:
         f"Machine: {m['nproc']} cores, {m['cpu']}; Python {m['python']} ({m['platform']}).",
         "Versions: " + ", ".join(f"{k} {v}" for k, v in m["versions"].items()) + ".",
         f"Sweep: {'quick' if result['quick'] else 'default'}, seed {result['seed']}, "
-        f"wall time {result['wall_time_s']:.0f} s. Pending: {'; '.join(result['pending'])}.",
+        f"wall time {result['wall_time_s']:.0f} s.",
         "", "## Engine default path vs naive cvxpy vs the NumPy floor (n = 4, one run)", "",
         "| rows | floor (ms) | engine default (ms) | naive cvxpy (ms) | naive / engine "
         "| engine / floor |", "|---|---|---|---|---|---|",
@@ -562,5 +641,17 @@ def render_report(result: dict) -> str:
                      f"{c['backend']} | {_ms(c['median_s'])} | {_ms(c['p95_s'])} | "
                      f"{_ms(c['sgm_s'])} | {c['success_rate']:.0%} | {c['inaccurate_rate']:.0%} | "
                      f"{c['max_rel_deviation']:.1e} | {compile_s} |")
+    lines += ["", "## Quadratic event problems (spacecraft)", "",
+              f"Captured from the azimuth channel started at θ̂ = {SPACECRAFT_START} (the data "
+              "falsify that controller within seconds; from the nominal one nothing is "
+              "falsified). One backend: the dense barrier method. `deepest` uses the previous "
+              "event's working set as the loop does; `deepest_cold` does not.", "",
+              "| strategy | events | rows median / max | median (ms) | p95 (ms) | max (ms) | "
+              "certified | hint vs cold, max rel. |", "|" + "---|" * 8]
+    for c in result["quadratic"]:
+        lines.append(f"| {c['strategy']} | {c['events']} | {c['rows_median']:g} / "
+                     f"{c['rows_max']} | {_ms(c['median_s'])} | {_ms(c['p95_s'])} | "
+                     f"{_ms(c['max_s'])} | {c['certified_rate']:.0%} | "
+                     f"{c['hint_vs_cold_max_rel']:.1e} |")
     lines += ["", "![time against rows](time_vs_rows.png)", ""]
     return "\n".join(lines)

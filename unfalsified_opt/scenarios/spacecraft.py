@@ -93,7 +93,8 @@ def spec_constraints(gram: np.ndarray, margin: float = 0.0):
 
 
 def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, solver=None,
-                     progress=None) -> ChannelResult:
+                     progress=None, wrap_rule=None) -> ChannelResult:
+    """Run one channel; ``wrap_rule(rule)`` may wrap the selection rule (e.g. to record)."""
     from ..sets.quadratic import QuadraticSet
 
     started = time.perf_counter()
@@ -117,8 +118,9 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     rules = {"deepest": DeepestPointRule, "projection": QuadraticProjectionRule}
     if cfg["selection"] not in rules:
         raise InvalidInputError(f"spacecraft selection must be one of {sorted(rules)}")
+    rule = rules[cfg["selection"]](solver)
     supervisor = Supervisor(S, np.asarray(cfg["nominal_theta"], float), SupervisorConfig(
-        rule=rules[cfg["selection"]](solver), empty_policy=cfg["empty_policy"]))
+        rule=rule if wrap_rule is None else wrap_rule(rule), empty_policy=cfg["empty_policy"]))
     margin = float(cfg["energy_margin"])
     t_grid = np.arange(n_steps) * dt
     r = reference(config, channel, t_grid)
