@@ -7,6 +7,7 @@ Each figure is a median over repetitions; the machine is shared, so only ratios 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 import pytest
@@ -63,3 +64,18 @@ def test_full_robot_arm_run_is_five_times_faster_than_real_time():
     print(f"\n5 s unfalsified run, ideal actuator: {wall:.3f} s wall = "
           f"{simulated / wall:.1f}× real time")
     assert simulated / wall >= 5.0
+
+
+def test_full_spacecraft_run_both_channels_within_a_minute(tmp_path):
+    """Issue 3 target: ≥ 1,000 s simulated, both channels, in at most 60 s wall (2 cores),
+    including the frequency checks and the safety grid of the summary."""
+    from unfalsified_opt.scenarios.spacecraft import run
+
+    config = load_config("spacecraft")
+    simulated = float(config["simulation"]["duration"])
+    started = time.perf_counter()
+    summary = run(config, tmp_path, plot=False, quiet=True)
+    wall = time.perf_counter() - started
+    print(f"\nspacecraft, both channels, {simulated:.0f} s simulated: {wall:.1f} s wall")
+    assert simulated >= 1000 and wall <= 60.0
+    assert all(c["constraints_stored"] == 2 * 10_000 for c in summary["channels"].values())
