@@ -33,6 +33,7 @@ from .._validate import (
 )
 from ..errors import InvalidInputError, PruningError
 from ..solution import Solution
+from ._box import BoxPrior
 
 DEFAULT_TOL = 1e-8
 """Membership tolerance: a row may be exceeded by this distance (θ units) and still hold."""
@@ -91,7 +92,7 @@ class _LiveRows:
     kappa: np.ndarray
 
 
-class HalfspaceSet:
+class HalfspaceSet(BoxPrior):
     """Θ = {θ : lower ≤ θ ≤ upper, ĝᵢᵀθ ≤ ĉᵢ + level·ŵᵢ for every stored row i}."""
 
     def __init__(self, lower, upper, *, capacity: int = 1024):
@@ -150,26 +151,9 @@ class HalfspaceSet:
 
     # ------------------------------------------------------------------ properties
     @property
-    def n(self) -> int:
-        """Dimension of θ."""
-        return self._n
-
-    @property
-    def lower(self) -> np.ndarray:
-        return self._lower.copy()
-
-    @property
-    def upper(self) -> np.ndarray:
-        return self._upper.copy()
-
-    @property
     def n_constraints(self) -> int:
         """Stored rows (prior and data), not counting the box."""
         return self._m
-
-    @property
-    def n_prior(self) -> int:
-        return self._n_prior
 
     @property
     def level(self) -> float:

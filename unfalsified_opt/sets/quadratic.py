@@ -38,6 +38,7 @@ from .._validate import (
 )
 from ..errors import InvalidInputError
 from ..solution import Solution
+from ._box import BoxPrior
 from ._storage import GrowableRows
 
 DEFAULT_TOL = 1e-8
@@ -84,7 +85,7 @@ class QuadraticRows:
     tag: np.ndarray
 
 
-class QuadraticSet:
+class QuadraticSet(BoxPrior):
     """Θ = {θ : lower ≤ θ ≤ upper, φ̃ᵀQ̂ᵢφ̃ ≤ 0 for every stored row i}, φ̃ = (θ/d, 1)."""
 
     def __init__(self, lower, upper, *, scale=None, capacity: int = 256,
@@ -131,18 +132,6 @@ class QuadraticSet:
 
     # ------------------------------------------------------------------ properties
     @property
-    def n(self) -> int:
-        return self._n
-
-    @property
-    def lower(self) -> np.ndarray:
-        return self._lower.copy()
-
-    @property
-    def upper(self) -> np.ndarray:
-        return self._upper.copy()
-
-    @property
     def scale(self) -> np.ndarray:
         """d: the coordinate scale (x = θ/d) in which rows are normalised and problems solved."""
         return self._scale.copy()
@@ -151,10 +140,6 @@ class QuadraticSet:
     def n_constraints(self) -> int:
         """Stored rows (prior and data, linear and quadratic), not counting the box."""
         return self._rows.m
-
-    @property
-    def n_prior(self) -> int:
-        return self._n_prior
 
     # ------------------------------------------------------------------ streaming updates
     def add_quadratic(self, A, B, C, t=None, *, tag=None, prior: bool = False) -> slice:
