@@ -5,10 +5,7 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
+from ._figures import plt, save
 
 _STYLES = {"ideal": "-", "20Hz": "--", "5Hz": ":"}
 
@@ -58,10 +55,7 @@ def _signals(path, results, what):
     axes[-1].set_xlabel("t (s)")
     axes[0].legend(fontsize=7, ncol=2)
     axes[0].set_title("tracking error q_d − q" if what == "error" else "commanded torque")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _theta(path, results):
@@ -82,10 +76,7 @@ def _theta(path, results):
     axes[0].legend(fontsize=7, ncol=2)
     axes[0].set_title("parameter estimates against the true θ (payload switches every 0.5 s)")
     axes[-1].set_xlabel("t (s)")
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _events(path, results):
@@ -107,7 +98,4 @@ def _events(path, results):
     for ax in axes:
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)

@@ -5,13 +5,10 @@ from __future__ import annotations
 import math
 from pathlib import Path
 
-import matplotlib
-
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
 from ..plants.spacecraft import frequency_check  # noqa: E402
+from ._figures import plt, save
 
 
 def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.ndarray:
@@ -62,10 +59,7 @@ def _switching(path, r):
     axes[0].set_title(f"{r.channel}: controller switching history")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _region(path, r, config):
@@ -87,10 +81,7 @@ def _region(path, r, config):
         ax.set_xlabel("θ₁ = 1/C_p")
     axes[0].set_ylabel("θ₂ = C_d/C_p (s)")
     axes[0].legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _frequency(path, channel, model, nominal_model, W, final, nominal_theta):
@@ -111,10 +102,7 @@ def _frequency(path, channel, model, nominal_model, W, final, nominal_theta):
         ax.set_title(f"{channel}: {title}, true plant")
         ax.grid(alpha=0.3, which="both")
         ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
 
 
 def _tracking(path, r):
@@ -129,7 +117,4 @@ def _tracking(path, r):
     axes[0].set_title(f"{r.channel}: antenna-mapping slews")
     for ax in axes:
         ax.grid(alpha=0.3)
-    fig.tight_layout()
-    fig.savefig(path, dpi=110)
-    plt.close(fig)
-    return path
+    return save(fig, path)
