@@ -442,3 +442,15 @@ def test_projection_when_the_deepest_point_lies_on_a_box_face():
     sol = Q.project([5.0, 5.0])
     assert sol.ok
     np.testing.assert_allclose(sol.theta, [5.0, 1.0], atol=1e-6)  # the top of the disc
+
+
+def test_quadratic_rules_built_by_name_keep_their_own_solver():
+    """Regression: make_rule resolved an LP/QP backend chain for the quadratic rules too,
+    which the quadratic set rejects."""
+    from unfalsified_opt.select import make_rule
+
+    Q = QuadraticSet.box([0.0, 0.0], [10.0, 10.0])
+    Q.add_quadratic(np.eye(2), np.array([5.0, 5.0]), 46.0)  # |θ − (5, 5)|² ≤ 4
+    for name in ("deepest", "quadratic_projection"):
+        sol = make_rule(name).select(Q, np.array([1.0, 1.0]), None)
+        assert sol.ok and np.linalg.norm(sol.theta - 5.0) <= 2.0

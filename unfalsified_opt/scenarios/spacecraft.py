@@ -23,7 +23,7 @@ import numpy as np
 from ..errors import InvalidInputError
 from ..loop import Event, Supervisor, SupervisorConfig
 from ..plants.spacecraft import ChannelModel, Weights, frequency_check, frequency_grid
-from ..select.rules import DeepestPointRule, QuadraticProjectionRule
+from ..select.rules import make_rule
 from ..signals import DiscreteFilter, RunningGram, discretize
 
 CHANNELS = ("azimuth", "elevation")
@@ -115,10 +115,10 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     S = QuadraticSet.box(np.asarray(cfg["theta_lower"], float),
                          np.asarray(cfg["theta_upper"], float),
                          scale=np.asarray(cfg["theta_scale"], float), capacity=2 * n_steps + 16)
-    rules = {"deepest": DeepestPointRule, "projection": QuadraticProjectionRule}
-    if cfg["selection"] not in rules:
-        raise InvalidInputError(f"spacecraft selection must be one of {sorted(rules)}")
-    rule = rules[cfg["selection"]](solver)
+    selections = {"deepest": "deepest", "projection": "quadratic_projection"}
+    if cfg["selection"] not in selections:
+        raise InvalidInputError(f"spacecraft selection must be one of {sorted(selections)}")
+    rule = make_rule(selections[cfg["selection"]], solver)
     supervisor = Supervisor(S, np.asarray(cfg["nominal_theta"], float), SupervisorConfig(
         rule=rule if wrap_rule is None else wrap_rule(rule), empty_policy=cfg["empty_policy"]))
     margin = float(cfg["energy_margin"])

@@ -82,17 +82,24 @@ class QuadraticProjectionRule:
 
 
 RULES = {"chebyshev": ChebyshevRule, "deep_projection": DeepProjectionRule,
-         "projection": ProjectionRule, "deepest": DeepestPointRule}
+         "projection": ProjectionRule, "deepest": DeepestPointRule,
+         "quadratic_projection": QuadraticProjectionRule}
+
+_QUADRATIC_RULES = ("deepest", "quadratic_projection")
+"""Rules on a QuadraticSet, whose solver is its own barrier method named "newton"; the LP/QP
+backends do not apply, so their solver argument is passed through unresolved."""
 
 
 def make_rule(name: str, solver=None, **options) -> SelectionRule:
     """A rule by name; ``options`` are its fields (e.g. ``depth`` for deep_projection).
 
-    The backend is resolved here, once, so that events do not pay for building it (and the
-    first event does not pay for importing it)."""
+    For polytope rules the backend is resolved here, once, so that events do not pay for
+    building it (and the first event does not pay for importing it)."""
     from ..errors import InvalidInputError
     from ._common import resolve_backend
 
     if name not in RULES:
         raise InvalidInputError(f"unknown selection rule {name!r}; choose from {sorted(RULES)}")
+    if name in _QUADRATIC_RULES:
+        return RULES[name](solver=solver, **options)
     return RULES[name](solver=resolve_backend(solver), **options)
