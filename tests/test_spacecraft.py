@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from unfalsified_opt.config import apply_overrides, load_config
+from unfalsified_opt.errors import InvalidInputError
 from unfalsified_opt.plants.spacecraft import (
     ChannelModel,
     closed_loop,
@@ -14,13 +15,18 @@ from unfalsified_opt.plants.spacecraft import (
     is_stable,
 )
 from unfalsified_opt.scenarios.spacecraft import (
+    band_filters,
+    design_nominal,
+    monte_carlo,
     nominal_model,
+    prior_halfspaces,
+    reference,
     simulate_channel,
     spec_constraints,
     true_model,
     weights,
 )
-from unfalsified_opt.signals import DiscreteFilter, RunningGram
+from unfalsified_opt.signals import DiscreteFilter, FilterBank, RunningGram
 
 
 def test_rigid_pd_loop_is_the_textbook_second_order_system():
@@ -50,10 +56,44 @@ def test_design_nominal_meets_the_spec_on_the_nominal_plant_but_not_on_the_true_
     assert frequency_check(nominal, theta, W, frequency_grid(nominal))["meets"]
     on_true = frequency_check(true, theta, W, frequency_grid(true))
     assert not on_true["stable"] and not on_true["meets"]
-    # and PD gains that meet the specification on the true plant exist
-    good = [frequency_check(true, np.array([a, b]), W, frequency_grid(true, 400))["meets"]
-            for a in np.logspace(-3, 0, 12) for b in np.logspace(0, 3, 12)]
-    assert any(good)
+    # and PD gains that meet the specification on the true plant exist, inside Θ₀
+    G, h = prior_halfspaces(config)
+    good = [th for th in (np.array([a, b]) for a in np.logspace(-1, 0, 15)
+                          for b in np.logspace(1, 1.6, 15))
+            if frequency_check(true, th, W, frequency_grid(true, 400))["meets"]]
+    assert good and all(np.all(G @ th <= h) for th in good)
+    # the safe-mode initial controller is stable everywhere but too sluggish for the spec
+    initial = np.array(config["unfalsified"]["initial_theta"])
+    for model in (nominal, true, true_model(config, "azimuth")):
+        check = frequency_check(model, initial, W, frequency_grid(model))
+        assert check["stable"] and check["peak_e"] > 1.0
+
+
+def test_nominal_theta_is_the_documented_design_for_the_nominal_mode():
+    config = load_config("spacecraft")
+    np.testing.assert_allclose(design_nominal(config), config["unfalsified"]["nominal_theta"],
+                               rtol=1e-4)
+
+
+def test_prior_excludes_the_gains_the_specification_and_the_sampling_rule_out():
+    """θ₁ ≥ 1/U because T_ur(j∞) = C_p for every plant of the family (|T_ur| < U at ω → ∞),
+    and C_d·dt/J ≤ bound for the sampled rate loop: both halfspaces of Θ₀, checked on points."""
+    config = load_config("spacecraft")
+    G, h = prior_halfspaces(config)
+    U = config["specification"]["control_bound"]
+    J, dt = config["plant"]["inertia"], config["simulation"]["dt"]
+    bound = config["unfalsified"]["rate_loop_bound"]
+    inside = lambda th: bool(np.all(G @ th <= h + 1e-12))  # noqa: E731
+    assert inside(np.array([1.0 / U, 0.0])) and not inside(np.array([0.9 / U, 0.0]))
+    cp = 10.0
+    assert inside(np.array([1 / cp, bound * J / dt / cp]))  # C_d exactly at the bound
+    assert not inside(np.array([1 / cp, 1.01 * bound * J / dt / cp]))
+    model = true_model(config, "azimuth")
+    omega = np.array([1e6])
+    _, _, t_ur = closed_loop(model, np.array([1 / cp, 5.0]))
+    char, _, _ = closed_loop(model, np.array([1 / cp, 5.0]))
+    assert abs(np.polyval(t_ur, 1j * omega[0]) / np.polyval(char, 1j * omega[0])) == \
+        pytest.approx(cp, rel=1e-6)
 
 
 def test_quadratic_constraints_equal_the_time_domain_norms_they_encode():
@@ -80,23 +120,98 @@ def test_quadratic_constraints_equal_the_time_domain_norms_they_encode():
         np.testing.assert_allclose(got, expected, rtol=1e-9, atol=1e-9 * norm_r)
 
 
-def test_short_run_streams_two_constraints_per_sample_without_losing_control():
+def test_band_tests_are_the_specification_on_filtered_signals():
+    """Each band test's rows equal ‖w₁∗F∗(r̃ − y)‖² − ‖F∗r̃‖² (and the u-row likewise),
+    computed independently by filtering r̃ through F and W₁."""
+    config = load_config("spacecraft")
+    W, dt = weights(config), 0.1
+    bands = band_filters(config)
+    rng = np.random.default_rng(5)
+    n = 600
+    u, ydot, y = rng.normal(size=n), rng.normal(size=n), rng.normal(size=n)
+    bank = FilterBank(bands, dt, channels=3)
+    w1 = DiscreteFilter(W.w1(), dt, channels=2 * len(bands))
+    w2 = DiscreteFilter(W.w2(), dt, channels=len(bands))
+    gram = RunningGram(6, dt, batch=len(bands))
+    for k in range(n):
+        f = bank.step([u[k], ydot[k], y[k]])
+        xi = w1.step(f[:, :2].ravel()).reshape(len(bands), 2)
+        gram.add(np.column_stack([xi, f, w2.step(f[:, 0])]))
+    A, B, C = spec_constraints(gram.value)
+    theta = np.array([0.3, 20.0])
+    r_tilde = theta[0] * u + theta[1] * ydot + y
+    for k, band in enumerate(bands):
+        F1, F2, F3 = (DiscreteFilter(band, dt) for _ in range(3))
+        fr = np.array([F1.step(v)[0] for v in r_tilde])
+        fe = np.array([F2.step(v)[0] for v in r_tilde - y])
+        fu = np.array([F3.step(v)[0] for v in u])
+        g1, g2 = DiscreteFilter(W.w1(), dt), DiscreteFilter(W.w2(), dt)
+        e_w = np.array([g1.step(v)[0] for v in fe])
+        u_w = np.array([g2.step(v)[0] for v in fu])
+        norm_r = dt * np.sum(fr**2)
+        expected = [dt * np.sum(e_w**2) - norm_r, dt * np.sum(u_w**2) - norm_r]
+        got = [theta @ A[i] @ theta - 2 * theta @ B[i] + C[i] for i in (2 * k, 2 * k + 1)]
+        np.testing.assert_allclose(got, expected, rtol=1e-8, atol=1e-9 * norm_r)
+
+
+def test_short_run_streams_the_tests_every_check_without_losing_control():
     config = apply_overrides(load_config("spacecraft"), ["simulation.duration=50"])
     result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0))
     assert result.diverged_at is None
-    assert result.unfalsified_set.n_constraints == 2 * 500
+    n_tests = len(config["unfalsified"]["bands_hz"]) + 1
+    checks = 500 // config["unfalsified"]["check_every"]
+    assert result.unfalsified_set.n_constraints == 2 * n_tests * checks + 2  # + 2 prior rows
     assert result.unfalsified_set.contains(result.theta_hat[-1])
 
 
-def test_a_falsified_controller_is_replaced_by_a_certified_unfalsified_one():
-    """Start from an undamped high-gain PD (θ₂ = 0): the data falsify it within seconds and the
-    engine selects, from the quadratic set, a controller every constraint stored by then admits."""
-    config = apply_overrides(load_config("spacecraft"), [
-        "simulation.duration=7", "unfalsified.nominal_theta=[0.0001, 0.0]"])
+def test_the_initial_controller_is_falsified_and_replaced_by_a_certified_one():
+    """The sluggish initial PD is falsified during the first slew; the engine selects, from
+    the quadratic set, a controller every constraint stored by then admits."""
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=120"])
     result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0))
     selections = [e for e in result.events if e.kind == "falsified"]
     assert selections and all(e.status == "optimal" for e in selections)
     S = result.unfalsified_set
     for event in selections:
         assert np.max(S.values(event.theta)[: event.n_constraints]) <= 0.0
-    assert np.max(S.values([1e-4, 0.0])) > 0.0  # the starting controller is falsified
+    assert not S.contains(config["unfalsified"]["initial_theta"])
+
+
+def test_fixed_controller_run_reports_when_its_own_data_falsify_it():
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=120"])
+    initial = config["unfalsified"]["initial_theta"]
+    fixed = simulate_channel(config, "azimuth", rng=np.random.default_rng(0),
+                             fixed_theta=initial)
+    assert fixed.fixed and not fixed.events
+    assert np.all(fixed.theta_hat[np.isfinite(fixed.theta_hat[:, 0])] == initial)
+    assert fixed.falsified_at is not None and 50.0 < fixed.falsified_at < 120.0
+    assert not fixed.unfalsified_set.contains(initial)
+
+
+def test_monte_carlo_is_seeded_and_reports_per_draw_outcomes():
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=120"])
+    a = monte_carlo(config, 3, seed=4)
+    b = monte_carlo(config, 3, seed=4)
+    assert a == b and a["draws"] == 3
+    freqs = [r["mode_frequency_hz"] for r in a["runs"]]
+    assert all(0.075 - 1e-12 <= f <= 0.125 + 1e-12 for f in freqs) and len(set(freqs)) == 3
+    meets = np.mean([r["final_meets_spec"] for r in a["runs"]])
+    assert a["fraction_final_meets_spec"] == pytest.approx(meets)
+    assert monte_carlo(config, 3, seed=5)["runs"][0]["mode_frequency_hz"] != freqs[0]
+
+
+def test_reference_cycles_through_the_slew_durations():
+    config = load_config("spacecraft")
+    t = np.arange(0.0, 1200.0, 0.1)
+    r = reference(config, "azimuth", t)
+    A = config["reference"]["amplitude"][0]
+    hold = config["reference"]["hold_time"]
+    slews = config["reference"]["slew_times"]
+    assert np.all(np.abs(r) <= A + 1e-12)
+    assert np.all(r[t < hold] == 0.0)
+    end_first = hold + slews[0]
+    assert r[np.searchsorted(t, end_first + 1.0)] == pytest.approx(A)
+    end_second = end_first + hold + slews[1]
+    assert r[np.searchsorted(t, end_second + 1.0)] == pytest.approx(-A)
+    with pytest.raises(InvalidInputError):
+        reference(apply_overrides(config, ["reference.slew_times=[0.0]"]), "azimuth", t)

@@ -10,8 +10,9 @@ Problem families
   exact round trip, no pickle) plus ``event_NNNN.json`` (``previous`` θ, ``hint`` rows, rule,
   rows, level).
 - ``spacecraft/azimuth``: quadratic event problems (``QuadraticSet.save``) captured the same way
-  from a spacecraft run started at :data:`SPACECRAFT_START`, timed for the quadratic selection
-  strategies (deepest point with and without the hint, projection).
+  from the spacecraft scenario's own run (its safe-mode initial controller is falsified at
+  about 100 s), timed for the quadratic selection strategies (deepest point with and without
+  the hint, projection with the scenario's margin).
 
 Strategies (the figure of merit is the Chebyshev radius δ*, without tie-break so that every
 strategy solves the same problem; ``default`` is the loop's own path, tie-break on, whose radius
@@ -65,7 +66,7 @@ class Sweep:
     arm_bandwidths: tuple[float, ...] = (math.inf, 20.0, 5.0)
     arm_max_events: int = 20
     headline_repeats: int = 60
-    spacecraft_duration: float = 10.0
+    spacecraft_duration: float = 700.0
     spacecraft_max_events: int = 12
     spacecraft_repeats: int = 2
 
@@ -73,10 +74,9 @@ class Sweep:
 DEFAULT_SWEEP = Sweep()
 QUICK_SWEEP = Sweep(dims=(2, 4), rows=(100, 1_000), problems=3, dpp_max_rows=1_000,
                     arm_duration=0.3, arm_bandwidths=(math.inf,), arm_max_events=3,
-                    headline_repeats=6, spacecraft_duration=8.0, spacecraft_max_events=2,
+                    headline_repeats=6, spacecraft_duration=150.0, spacecraft_max_events=2,
                     spacecraft_repeats=1)
 
-SPACECRAFT_START = (1e-4, 0.0)
 """θ̂(0) of the captured spacecraft run: an undamped high-gain PD that the data falsify within
 seconds. With the scenario's own nominal controller the data falsify nothing (docs/spacecraft.md),
 so there would be no event problems to measure."""
@@ -227,15 +227,22 @@ def _keep_evenly_spaced(folder: Path, keep: int) -> None:
             npz.with_suffix(".json").unlink()
 
 
+def _projection_margin() -> float:
+    """The spacecraft scenario's ``selection_margin`` (scenarios/spacecraft.toml)."""
+    from .config import load_config
+
+    return float(load_config("spacecraft")["unfalsified"]["selection_margin"])
+
+
 def capture_spacecraft(folder: Path, sweep: Sweep, seed: int) -> Path:
-    """Run the spacecraft azimuth channel from :data:`SPACECRAFT_START` with a recording rule:
-    quadratic event problems (``QuadraticSet.save``, npz + JSON as for the robot arm)."""
+    """Run the spacecraft azimuth channel (the scenario as configured, shortened to the sweep's
+    duration) with a recording rule: quadratic event problems (``QuadraticSet.save``, npz +
+    JSON as for the robot arm)."""
     from .config import apply_overrides, load_config
     from .scenarios import spacecraft
 
     config = apply_overrides(load_config("spacecraft"), [
-        f"simulation.duration={sweep.spacecraft_duration}",
-        f"unfalsified.nominal_theta={list(SPACECRAFT_START)}"])
+        f"simulation.duration={sweep.spacecraft_duration}"])
     target = Path(folder)
     spacecraft.simulate_channel(config, "azimuth", rng=np.random.default_rng(seed),
                                 wrap_rule=lambda rule: RecordingRule(rule, target))
@@ -249,6 +256,7 @@ def quadratic_cells(folder: Path, repeats: int, meter) -> list[dict]:
     falsified controller; each answer is certified or counted as a failure."""
     from .sets.quadratic import QuadraticSet
 
+    margin = _projection_margin()
     events = []
     for npz in sorted(Path(folder).glob("event_*.npz")):
         meta = json.loads(npz.with_suffix(".json").read_text())
@@ -257,7 +265,7 @@ def quadratic_cells(folder: Path, repeats: int, meter) -> list[dict]:
     strategies = {
         "deepest": lambda Q, prev, hint: Q.deepest_point(previous=prev, working_set=hint),
         "deepest_cold": lambda Q, prev, hint: Q.deepest_point(previous=prev),
-        "projection": lambda Q, prev, hint: Q.project(prev),
+        "projection": lambda Q, prev, hint: Q.project(prev, margin=margin),
     }
     cells = []
     for name, run in strategies.items():
@@ -642,10 +650,11 @@ def render_report(result: dict) -> str:
                      f"{_ms(c['sgm_s'])} | {c['success_rate']:.0%} | {c['inaccurate_rate']:.0%} | "
                      f"{c['max_rel_deviation']:.1e} | {compile_s} |")
     lines += ["", "## Quadratic event problems (spacecraft)", "",
-              f"Captured from the azimuth channel started at θ̂ = {SPACECRAFT_START} (the data "
-              "falsify that controller within seconds; from the nominal one nothing is "
-              "falsified). One backend: the dense barrier method. `deepest` uses the previous "
-              "event's working set as the loop does; `deepest_cold` does not.", "",
+              "Captured from the spacecraft scenario's azimuth run (its safe-mode initial "
+              "controller is falsified at about 100 s). One backend: the dense barrier method. "
+              "`deepest` uses the previous event's working set as the loop does; "
+              "`deepest_cold` does not; `projection` tightens the rows by the scenario's "
+              f"margin {_projection_margin():g}.", "",
               "| strategy | events | rows median / max | median (ms) | p95 (ms) | max (ms) | "
               "certified | hint vs cold, max rel. |", "|" + "---|" * 8]
     for c in result["quadratic"]:

@@ -24,7 +24,7 @@ from ..errors import InvalidInputError
 from ..loop import Event, Supervisor, SupervisorConfig
 from ..plants.spacecraft import ChannelModel, Weights, frequency_check, frequency_grid
 from ..select.rules import make_rule
-from ..signals import DiscreteFilter, RunningGram, discretize
+from ..signals import DiscreteFilter, FilterBank, RunningGram, discretize
 
 CHANNELS = ("azimuth", "elevation")
 
@@ -41,6 +41,10 @@ class ChannelResult:
     wall_time: float
     unfalsified_set: object
     events: list[Event] = field(default_factory=list)
+    fixed: bool = False
+    """A run with one fixed controller (no switching): the data are still turned into
+    constraints, and ``falsified_at`` is when they first exclude that controller."""
+    falsified_at: float | None = None
 
 
 def true_model(config: dict, channel: str) -> ChannelModel:
@@ -67,34 +71,94 @@ def weights(config: dict) -> Weights:
 
 
 def reference(config: dict, channel: str, t: np.ndarray) -> np.ndarray:
-    """Cuts: hold, cosine-profiled slew to +A, hold, slew to −A, ... (antenna mapping)."""
+    """Cuts: hold, cosine-profiled slew to +A, hold, slew to −A, ... (antenna mapping). The
+    slews take the durations of ``slew_times`` in turn, so that the reference has energy over
+    a band of frequencies (a time-domain test sees only the frequencies the data contain)."""
     ref = config["reference"]
     amplitude = float(ref["amplitude"][CHANNELS.index(channel)])
-    slew, hold = float(ref["slew_time"]), float(ref["hold_time"])
-    period = slew + hold
-    k = np.floor(t / period)
-    phase = np.clip((t - k * period - hold) / slew, 0.0, 1.0)
+    slews = np.atleast_1d(np.asarray(ref["slew_times"], dtype=float))
+    hold = float(ref["hold_time"])
+    if slews.size == 0 or np.any(slews <= 0) or hold < 0:
+        raise InvalidInputError("slew_times must be positive and hold_time non-negative")
+    t = np.asarray(t, dtype=float)
+    horizon = float(np.max(t, initial=0.0))
+    n_segments = int(horizon // (hold + slews.min())) + 2
+    durations = hold + np.resize(slews, n_segments)
+    starts = np.concatenate([[0.0], np.cumsum(durations)[:-1]])
+    k = np.searchsorted(starts, t, side="right") - 1
+    phase = np.clip((t - starts[k] - hold) / slews[k % slews.size], 0.0, 1.0)
     start = np.where(k == 0, 0.0, amplitude * (-1.0) ** (k + 1))
     end = amplitude * (-1.0) ** k
     return start + (end - start) * 0.5 * (1.0 - np.cos(math.pi * phase))
 
 
 def spec_constraints(gram: np.ndarray, margin: float = 0.0):
-    """(A, B, C) of the two constraints from the running Gram of v = (ξ₁, ξ₂, ψ₁, ψ₂, y, z).
+    """(A, B, C) of the two constraints per test from the running Gram of
+    v = (ξ₁, ξ₂, ψ₁, ψ₂, y, z), or of K such Grams stacked (K, 6, 6): rows 2k (error) and
+    2k + 1 (control) belong to test k.
 
     ``margin`` (rad²·s) is added to ‖r̃‖²: the noise floor below which the data cannot tell a
     good controller from a bad one (SPEC §3.2: "with noise, state the margin used")."""
-    Xi, Psi = gram[0:2, 0:2], gram[2:4, 2:4]
-    p, Y, Z = gram[2:4, 4], gram[4, 4], gram[5, 5]
-    A = np.stack([Xi - Psi, -Psi])
-    B = np.stack([p, p])
-    C = np.array([-Y - margin, Z - Y - margin])
+    gram = np.asarray(gram, dtype=float).reshape(-1, 6, 6)
+    Xi, Psi = gram[:, 0:2, 0:2], gram[:, 2:4, 2:4]
+    p, Y, Z = gram[:, 2:4, 4], gram[:, 4, 4], gram[:, 5, 5]
+    K = gram.shape[0]
+    A = np.empty((2 * K, 2, 2))
+    A[0::2], A[1::2] = Xi - Psi, -Psi
+    B = np.repeat(p, 2, axis=0)
+    C = np.empty(2 * K)
+    C[0::2], C[1::2] = -Y - margin, Z - Y - margin
     return A, B, C
 
 
+def band_filters(config: dict) -> list:
+    """The falsification tests' filters: 1 (the specification on the raw signals, eq. 3.58)
+    and band-passes F_k(s) = (ω_k/Q)s / (s² + (ω_k/Q)s + ω_k²) (unit gain at ω_k).
+
+    For a candidate controller the closed loop maps r̃ to (r̃ − y, u) by LTI operators that
+    commute with F_k, so |T_er| < |W₁⁻¹| implies ‖w₁∗F_k∗(r̃ − y)‖ < ‖F_k∗r̃‖ (and likewise
+    for u): each band test is a necessary condition of the specification, like eq. 3.58
+    itself, and falsifies no controller that meets it (noise aside). A violation confined to
+    a band is diluted in the total energies of eq. 3.58 but not in its band's test (the
+    filtered costs of monograph eq. 3.39/3.49)."""
+    cfg = config["unfalsified"]
+    q = float(cfg["band_quality"])
+    centres = [2.0 * math.pi * float(f) for f in cfg["bands_hz"]]
+    if q <= 0 or any(not (w > 0) for w in centres):
+        raise InvalidInputError("band centres and band_quality must be positive")
+    return [(np.array([1.0]), np.array([1.0]))] + [
+        (np.array([w / q, 0.0]), np.array([1.0, w / q, w * w])) for w in centres]
+
+
+def prior_halfspaces(config: dict) -> tuple[np.ndarray, np.ndarray]:
+    """(G, h) of the data-free part of Θ₀, G θ ≤ h (docs/spacecraft.md):
+
+    * the specification at ω → ∞, where every plant of the family has |P| → 0: T_ur(j∞) = C_p,
+      so |T_ur| < |W₂⁻¹| = U needs C_p < U, i.e. θ₁ > 1/U  (−θ₁ ≤ −1/U);
+    * the sampled implementation: the rate loop's bandwidth C_d/J at most ``rate_loop_bound``/dt
+      (C_d dt/J < 2 is the ZOH stability limit of the rate loop alone), i.e.
+      θ₂ ≤ (bound·J/dt) θ₁ since C_d = θ₂/θ₁.
+    """
+    J = float(config["plant"]["inertia"])
+    dt = float(config["simulation"]["dt"])
+    U = float(config["specification"]["control_bound"])
+    kappa = float(config["unfalsified"]["rate_loop_bound"]) * J / dt
+    G = np.array([[-1.0, 0.0], [-kappa, 1.0]])
+    h = np.array([-1.0 / U, 0.0])
+    return G, h
+
+
+def add_priors(S, config: dict) -> None:
+    G, h = prior_halfspaces(config)
+    S.add_halfspaces(G, h, prior=True)
+
+
 def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, solver=None,
-                     progress=None, wrap_rule=None) -> ChannelResult:
-    """Run one channel; ``wrap_rule(rule)`` may wrap the selection rule (e.g. to record)."""
+                     progress=None, wrap_rule=None, fixed_theta=None) -> ChannelResult:
+    """Run one channel; ``wrap_rule(rule)`` may wrap the selection rule (e.g. to record).
+
+    With ``fixed_theta`` the loop keeps that controller (the non-adaptive comparison of
+    Fig. 3.45); the constraints are still accumulated, to report when the data falsify it."""
     from ..sets.quadratic import QuadraticSet
 
     started = time.perf_counter()
@@ -109,17 +173,29 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     A, B, C = model.state_space()
     Ad, Bd, _, _ = discretize((A, B, C[:1], np.zeros((1, 1))), dt)
     W = weights(config)
-    w1 = DiscreteFilter(W.w1(), dt, channels=2)
-    w2 = DiscreteFilter(W.w2(), dt, channels=1)
-    gram = RunningGram(6, dt)
+    bands = band_filters(config)
+    n_tests = len(bands)
+    bank = FilterBank(bands, dt, channels=3)  # inputs (u, ẏ, y)
+    w1 = DiscreteFilter(W.w1(), dt, channels=2 * n_tests)
+    w2 = DiscreteFilter(W.w2(), dt, channels=n_tests)
+    gram = RunningGram(6, dt, batch=n_tests)
+    every = int(cfg["check_every"])
+    if every < 1:
+        raise InvalidInputError("check_every must be a positive number of samples")
     S = QuadraticSet.box(np.asarray(cfg["theta_lower"], float),
                          np.asarray(cfg["theta_upper"], float),
-                         scale=np.asarray(cfg["theta_scale"], float), capacity=2 * n_steps + 16)
+                         scale=np.asarray(cfg["theta_scale"], float),
+                         capacity=2 * n_tests * (n_steps // every + 1) + 16)
+    add_priors(S, config)
     selections = {"deepest": "deepest", "projection": "quadratic_projection"}
     if cfg["selection"] not in selections:
         raise InvalidInputError(f"spacecraft selection must be one of {sorted(selections)}")
-    rule = make_rule(selections[cfg["selection"]], solver)
-    supervisor = Supervisor(S, np.asarray(cfg["nominal_theta"], float), SupervisorConfig(
+    options = ({"margin": float(cfg["selection_margin"])} if cfg["selection"] == "projection"
+               else {})
+    rule = make_rule(selections[cfg["selection"]], solver, **options)
+    fixed = None if fixed_theta is None else np.asarray(fixed_theta, dtype=float).reshape(2)
+    falsified_at = None
+    supervisor = Supervisor(S, np.asarray(cfg["initial_theta"], float), SupervisorConfig(
         rule=rule if wrap_rule is None else wrap_rule(rule), empty_policy=cfg["empty_policy"]))
     margin = float(cfg["energy_margin"])
     t_grid = np.arange(n_steps) * dt
@@ -131,7 +207,7 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     y_log = np.full(n_steps, np.nan)
     u_log = np.full(n_steps, np.nan)
     th_log = np.full((n_steps, 2), np.nan)
-    tags = np.array([0, 1])
+    tags = np.arange(2 * n_tests)  # 2k: error test of filter k, 2k + 1: its control test
     diverged_at = None
     for k in range(n_steps):
         t = t_grid[k]
@@ -140,12 +216,20 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
         if quantum > 0:
             y = quantum * np.round(y / quantum)
         ydot = rate + noise_v[k]
-        theta = supervisor.active_theta(t)
+        theta = supervisor.active_theta(t) if fixed is None else fixed
         u = (r[k] - y) / theta[0] - (theta[1] / theta[0]) * ydot
-        xi = w1.step([u, ydot])
-        z = w2.step([u])[0]
-        statistics = gram.add([xi[0], xi[1], u, ydot, y, z])
-        supervisor.observe_quadratic(t, *spec_constraints(statistics, margin), tag=tags)
+        f = bank.step([u, ydot, y])  # (tests, 3): F_k ∗ (u, ẏ, y)
+        xi = w1.step(f[:, :2].ravel()).reshape(n_tests, 2)
+        z = w2.step(f[:, 0])
+        statistics = gram.add(np.column_stack([xi, f, z]))
+        if k % every == every - 1:
+            rows = spec_constraints(statistics, margin)
+            if fixed is None:
+                supervisor.observe_quadratic(t, *rows, tag=tags)
+            else:
+                added = S.add_quadratic(*rows, t, tag=tags)
+                if falsified_at is None and S.worst_violation(fixed, added.start)[0] > 0:
+                    falsified_at = float(t)
         y_log[k], u_log[k], th_log[k] = y, u, theta
         x = Ad @ x + Bd[:, 0] * u
         if not (np.isfinite(x).all() and abs(angle - r[k]) <= float(sim["divergence_error"])):
@@ -154,7 +238,31 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
         if progress is not None and k % 100 == 0:
             progress(k)
     return ChannelResult(channel, t_grid, r, y_log, u_log, th_log, diverged_at,
-                         time.perf_counter() - started, S, supervisor.events)
+                         time.perf_counter() - started, S, supervisor.events,
+                         fixed=fixed is not None, falsified_at=falsified_at)
+
+
+def design_nominal(config: dict, n: int = 60) -> np.ndarray:
+    """The nominal fixed design: on an n × n log grid (θ₁ ∈ [0.01, 10^0.5], θ₂ ∈ [1, 100] s)
+    inside Θ₀, the PD with the smallest weighted peak max(|W₁T_er|, |W₂T_ur|) on the
+    *nominal* elevation plant (an H∞-style design for the nominal mode). The TOML's
+    ``nominal_theta`` is this, rounded (tests/test_spacecraft.py re-derives it)."""
+    model, W = nominal_model(config, "elevation"), weights(config)
+    G, h = prior_halfspaces(config)
+    omega = frequency_grid(model, 600)
+    best, best_peak = None, np.inf
+    for a in np.logspace(-2, 0.5, n):
+        for b in np.logspace(0, 2, n):
+            theta = np.array([a, b])
+            if np.any(G @ theta > h):
+                continue
+            check = frequency_check(model, theta, W, omega)
+            peak = max(check["peak_e"], check["peak_u"])
+            if check["stable"] and peak < best_peak:
+                best, best_peak = theta, peak
+    if best is None:
+        raise InvalidInputError("no PD of the design grid stabilises the nominal plant")
+    return best
 
 
 def safety_grid(config: dict, channel: str, S, n1: int = 40, n2: int = 40, n_freq: int = 800):
@@ -189,7 +297,6 @@ def channel_metrics(config: dict, result: ChannelResult, *, grid: bool = True) -
     check_nominal = frequency_check(model, nominal, W, frequency_grid(model))
     check_final_500 = frequency_check(model, final, W, omega)
     solve_ms = np.array([e.solve_time_s for e in switches]) * 1e3
-    ran = np.isfinite(result.y)
     out = {
         "channel": result.channel,
         "bounded": result.diverged_at is None,
@@ -205,7 +312,7 @@ def channel_metrics(config: dict, result: ChannelResult, *, grid: bool = True) -
         "nominal_meets_spec_on_true_plant": check_nominal["meets"],
         "nominal_peaks": {"stable": check_nominal["stable"], "W1_T_er": check_nominal["peak_e"],
                           "W2_T_ur": check_nominal["peak_u"]},
-        "rms_pointing_error_rad": float(np.sqrt(np.mean((result.r[ran] - result.y[ran]) ** 2))),
+        "rms_pointing_error_rad": rms_error(result),
         "event_solve_ms": {"median": float(np.median(solve_ms)) if solve_ms.size else None,
                            "max": float(np.max(solve_ms)) if solve_ms.size else None},
         "constraints_stored": int(result.unfalsified_set.n_constraints),
@@ -214,6 +321,60 @@ def channel_metrics(config: dict, result: ChannelResult, *, grid: bool = True) -
     if grid:
         out["safety"] = safety_grid(config, result.channel, result.unfalsified_set)
     return out
+
+
+def rms_error(result: ChannelResult) -> float:
+    ran = np.isfinite(result.y)
+    return float(np.sqrt(np.mean((result.r[ran] - result.y[ran]) ** 2)))
+
+
+def fixed_metrics(result: ChannelResult) -> dict:
+    """The non-adaptive comparison run: tracking, and when its own data falsified it."""
+    return {"theta": result.theta_hat[0].tolist(), "bounded": result.diverged_at is None,
+            "diverged_at_s": result.diverged_at, "rms_pointing_error_rad": rms_error(result),
+            "falsified_by_its_data_at_s": result.falsified_at}
+
+
+def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
+    """The elevation channel over the uncertain mode frequency: ``draws`` seeded runs with the
+    true mode at nominal × (1 + U(lo, hi)); per draw whether the final controller meets the
+    specification on that draw's plant, and when the last switch happened."""
+    import copy
+
+    lo, hi = (float(v) for v in config["monte_carlo"]["mode_uncertainty"])
+    if not (-1.0 < lo <= hi):
+        raise InvalidInputError("monte_carlo.mode_uncertainty must be [lo, hi], -1 < lo <= hi")
+    rng = np.random.default_rng([seed, 1])
+    shifts = rng.uniform(lo, hi, size=int(draws))
+    runs = []
+    for i, shift in enumerate(shifts):
+        cfg = copy.deepcopy(config)
+        cfg["plant"]["mode_uncertainty"] = float(shift)
+        result = simulate_channel(cfg, "elevation", rng=np.random.default_rng([seed, 2, i]),
+                                  solver=solver)
+        m = channel_metrics(cfg, result, grid=False)
+        runs.append({"mode_uncertainty": float(shift),
+                     "mode_frequency_hz": float(cfg["plant"]["mode_frequency_hz"]) * (1 + shift),
+                     "bounded": m["bounded"], "switches": m["switches"],
+                     "last_switch_s": m["last_switch_s"], "final_theta": m["final_theta"],
+                     "final_meets_spec": m["final_meets_spec_on_true_plant"],
+                     "final_stable": m["final_peaks"]["stable"],
+                     "final_W1_T_er": m["final_peaks"]["W1_T_er"],
+                     "final_W2_T_ur": m["final_peaks"]["W2_T_ur"],
+                     "nominal_meets_spec": m["nominal_meets_spec_on_true_plant"]})
+    last = np.array([r["last_switch_s"] for r in runs if r["last_switch_s"] is not None])
+    return {
+        "draws": len(runs), "seed": seed, "mode_uncertainty_range": [lo, hi],
+        "fraction_final_meets_spec": float(np.mean([r["final_meets_spec"] for r in runs]))
+        if runs else None,
+        "fraction_nominal_meets_spec": float(np.mean([r["nominal_meets_spec"] for r in runs]))
+        if runs else None,
+        "fraction_bounded": float(np.mean([r["bounded"] for r in runs])) if runs else None,
+        "last_switch_s": {"min": float(last.min()), "median": float(np.median(last)),
+                          "max": float(last.max()), "runs_without_switch": len(runs) - last.size}
+        if last.size else {"runs_without_switch": len(runs)},
+        "runs": runs,
+    }
 
 
 def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bool = True,
@@ -237,6 +398,13 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
         lambda channel, tick: simulate_channel(config, channel, rng=rng, solver=solver,
                                                progress=tick))
     metrics = {r.channel: channel_metrics(config, r) for r in results}
+    nominal = np.asarray(config["unfalsified"]["nominal_theta"], float)
+    fixed = [simulate_channel(config, c, rng=np.random.default_rng([seed, 3, i]), solver=solver,
+                              fixed_theta=nominal) for i, c in enumerate(channels)]
+    for f in fixed:
+        metrics[f.channel]["nominal_fixed_run"] = fixed_metrics(f)
+    draws = int(config["monte_carlo"]["draws"])
+    mc = monte_carlo(config, draws, seed, solver=solver) if draws > 0 else None
     arrays = {"t": results[0].t, "channels": np.array(channels)}
     for r in results:
         for key in ("r", "y", "u", "theta_hat"):
@@ -246,10 +414,11 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     if plot:
         from .spacecraft_figures import write_figures
 
-        write_figures(out_dir / "figures", results, config)
+        write_figures(out_dir / "figures", results, config, fixed)
     summary = {"scenario": "spacecraft", "parameters": config, "seed": seed,
                "solver": solver or "default", "versions": versions(),
                "wall_time_s": time.perf_counter() - started, "channels": metrics,
+               "monte_carlo": mc,
                "outputs": {"trajectory_keys": ["t", "channels"] + [
                    f"<channel>__{k}" for k in ("r", "y", "u", "theta_hat")]}}
     write_summary(out_dir, summary)
@@ -261,6 +430,11 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
                   f"{m['nominal_meets_spec_on_true_plant']}); safety: "
                   f"{m['safety']['truly_meeting_but_falsified']} of "
                   f"{m['safety']['truly_meeting']} good grid controllers falsified")
+        if mc is not None:
+            print(f"Monte Carlo ({mc['draws']} draws of the elevation mode): final controller "
+                  f"meets the spec in {mc['fraction_final_meets_spec']:.0%} (nominal: "
+                  f"{mc['fraction_nominal_meets_spec']:.0%}); last switch "
+                  f"{mc['last_switch_s']}")
         print(f"wrote {out_dir}/summary.json, trajectory.npz, events.csv"
               + (", figures/*.png" if plot else ""))
     return summary

@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np  # noqa: E402
 
-from ..plants.spacecraft import frequency_check  # noqa: E402
+from ..plants.spacecraft import frequency_check, frequency_grid  # noqa: E402
 from ._figures import plt, save
 
 
@@ -31,21 +31,24 @@ def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.n
     return inside.reshape(T1.shape)
 
 
-def write_figures(out_dir: Path, results, config) -> list[Path]:
+def write_figures(out_dir: Path, results, config, fixed=()) -> list[Path]:
+    """Figures per channel; ``fixed`` are the nominal fixed-controller runs for comparison."""
     from .spacecraft import nominal_model, true_model, weights
 
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
     W = weights(config)
     nominal_theta = np.asarray(config["unfalsified"]["nominal_theta"], float)
+    initial_theta = np.asarray(config["unfalsified"]["initial_theta"], float)
+    fixed = {f.channel: f for f in fixed}
     for r in results:
         paths.append(_switching(out_dir / f"switching_{r.channel}.png", r))
         paths.append(_region(out_dir / f"region_{r.channel}.png", r, config))
         final = r.theta_hat[np.flatnonzero(np.isfinite(r.theta_hat[:, 0]))[-1]]
         paths.append(_frequency(out_dir / f"frequency_{r.channel}.png", r.channel,
                                 true_model(config, r.channel), nominal_model(config, r.channel),
-                                W, final, nominal_theta))
-        paths.append(_tracking(out_dir / f"tracking_{r.channel}.png", r))
+                                W, final, nominal_theta, initial_theta))
+        paths.append(_tracking(out_dir / f"tracking_{r.channel}.png", r, fixed.get(r.channel)))
     return paths
 
 
@@ -84,19 +87,22 @@ def _region(path, r, config):
     return save(fig, path)
 
 
-def _frequency(path, channel, model, nominal_model, W, final, nominal_theta):
-    omega = np.logspace(-5, 1.5, 800)
+def _frequency(path, channel, model, nominal_model, W, final, nominal_theta, initial_theta):
+    omega = frequency_grid(model, 800)
     final_check = frequency_check(model, final, W, omega)
     nominal_check = frequency_check(model, nominal_theta, W, omega)
+    initial_check = frequency_check(model, initial_theta, W, omega)
     fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
     hz = omega / (2 * math.pi)
     axes[0].loglog(hz, W.w1_inverse_magnitude(omega), "r", label="|W₁⁻¹|")
     axes[0].loglog(hz, final_check["T_er"], "g", label="|T_er| final θ̂")
     axes[0].loglog(hz, nominal_check["T_er"], "k", label="|T_er| nominal θ" +
                    ("" if nominal_check["stable"] else " (closed loop unstable)"))
+    axes[0].loglog(hz, initial_check["T_er"], "b--", label="|T_er| initial θ̂(0)")
     axes[1].loglog(hz, W.w2_inverse_magnitude(omega), "r", label="|W₂⁻¹|")
     axes[1].loglog(hz, final_check["T_ur"], "g", label="|T_ur| final θ̂")
     axes[1].loglog(hz, nominal_check["T_ur"], "k", label="|T_ur| nominal θ")
+    axes[1].loglog(hz, initial_check["T_ur"], "b--", label="|T_ur| initial θ̂(0)")
     for ax, title in zip(axes, ("error response T_er", "control response T_ur"), strict=True):
         ax.set_xlabel("frequency (Hz)")
         ax.set_title(f"{channel}: {title}, true plant")
@@ -105,11 +111,15 @@ def _frequency(path, channel, model, nominal_model, W, final, nominal_theta):
     return save(fig, path)
 
 
-def _tracking(path, r):
+def _tracking(path, r, fixed=None):
     fig, axes = plt.subplots(2, 1, figsize=(9, 5), sharex=True)
     axes[0].plot(r.t, r.r, label="reference")
     axes[0].plot(r.t, r.y, label="measured attitude", linewidth=0.8)
-    axes[1].plot(r.t, r.r - r.y, linewidth=0.8)
+    if fixed is not None:
+        axes[1].plot(fixed.t, fixed.r - fixed.y, "g", linewidth=0.8,
+                     label="nominal fixed controller")
+    axes[1].plot(r.t, r.r - r.y, "b", linewidth=0.8, label="unfalsified")
+    axes[1].legend(fontsize=8)
     axes[0].set_ylabel("rad")
     axes[1].set_ylabel("pointing error (rad)")
     axes[1].set_xlabel("t (s)")

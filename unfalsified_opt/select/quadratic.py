@@ -19,6 +19,7 @@ optimal. The subproblems are solved by the dense barrier method of ``_barrier.py
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from dataclasses import dataclass
 
@@ -59,12 +60,17 @@ class _Stats:
 class _Geometry:
     """The set in scaled coordinates, with the exact all-row evaluation."""
 
-    def __init__(self, S):
+    def __init__(self, S, margin: float = 0.0):
         self.S = S
         self.d = S.scale
         self.lo = S.lower / self.d
         self.hi = S.upper / self.d
         self.Q, self.kind = S._live()
+        if margin > 0:
+            # every row tightened to φ̃ᵀ(Q̂ + m I)φ̃ ≤ 0, i.e. v(x) ≤ −m (1 + |x|²): a margin on
+            # the Rayleigh quotient of the homogeneous row, the same at every scale of θ. The
+            # shift only raises eigenvalues, so a convex row stays convex.
+            self.Q = self.Q + margin * np.eye(S.n + 1)
         self.flat = self.Q.reshape(self.Q.shape[0], (S.n + 1) ** 2)
         self.m = self.Q.shape[0]
         self.n = S.n
@@ -161,10 +167,13 @@ def _halton(k: int, n: int) -> np.ndarray:
     return point
 
 
-def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8) -> Solution:
+def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
+                  margin: float = 0.0) -> Solution:
+    """See QuadraticSet.deepest_point; ``margin`` > 0 works on the tightened rows of
+    _Geometry (used by ``project``), and ``figure`` is then the slack beyond that margin."""
     started = time.perf_counter()
     name = _check_solver(solver)
-    geo = _Geometry(S)
+    geo = _Geometry(S, margin)
     centre = 0.5 * (geo.lo + geo.hi)
     if geo.m == 0:
         return Solution(Status.OPTIMAL, centre * geo.d, float("inf"), "slack", "none",
@@ -224,18 +233,32 @@ def _outer_proof(S):
     return -bound.certificate_margin if bound.empty else None
 
 
-def project(S, theta, *, solver=None, tol=1e-8) -> Solution:
+def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution:
+    """Nearest point to θ (scaled units) of the set with every row tightened by ``margin``
+    (see _Geometry): 0 is the plain projection, which lands on the boundary, where the next
+    streamed row (a slightly larger running integral) falsifies it again at once."""
     started = time.perf_counter()
     name = _check_solver(solver)
-    geo = _Geometry(S)
+    if not (np.isfinite(margin) and margin >= 0.0):
+        from ..errors import InvalidInputError
+
+        raise InvalidInputError(f"margin must be finite and non-negative, got {margin!r}")
+    geo = _Geometry(S, margin)
     point = np.asarray(theta, dtype=float)
     from .._validate import theta_vector
 
     point = theta_vector(point, S.n)
-    if S.max_violation(point) <= 0:
+    if np.max(geo.values(point / geo.d), initial=-np.inf) <= 0 and S.box_violation(point) <= 0:
         return Solution(Status.OPTIMAL, point, 0.0, "distance", "none", certified=True,
                         max_violation=0.0, total_time=time.perf_counter() - started)
-    deep = deepest_point(S, previous=point, tol=tol)
+    deep = deepest_point(S, previous=point, tol=tol, margin=margin)
+    if margin > 0 and (not deep.ok or deep.figure <= 0):
+        # the tightened set has no interior point (it may be empty while the set is not):
+        # the plain projection then decides, with its own emptiness proof
+        plain = project(S, point, solver=solver, tol=tol)
+        note = f"margin {margin:g} infeasible, plain projection used"
+        return dataclasses.replace(plain, message=f"{plain.message}; {note}" if plain.message
+                                   else note)
     if deep.status == Status.INFEASIBLE:
         return Solution(Status.INFEASIBLE, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started, message=deep.message)

@@ -72,13 +72,16 @@ class DeepestPointRule:
 
 @dataclass(frozen=True)
 class QuadraticProjectionRule:
-    """The point of a QuadraticSet nearest the falsified controller (minimal change)."""
+    """The point of a QuadraticSet nearest the falsified controller (minimal change), with
+    every row tightened by ``margin`` (QuadraticSet.project): margin 0 lands on the boundary,
+    where the next streamed row falsifies the controller again at once."""
 
     solver: object = None
+    margin: float = 0.0
     name: str = "quadratic_projection"
 
     def select(self, S, previous, hint) -> Solution:
-        return S.project(previous, self.solver)
+        return S.project(previous, self.solver, margin=self.margin)
 
 
 RULES = {"chebyshev": ChebyshevRule, "deep_projection": DeepProjectionRule,

@@ -384,13 +384,16 @@ class QuadraticSet(BoxPrior):
         return deepest_point(self, solver=solver, previous=previous, working_set=working_set,
                              tol=tol)
 
-    def project(self, theta, solver=None, *, tol: float = DEFAULT_TOL) -> Solution:
+    def project(self, theta, solver=None, *, tol: float = DEFAULT_TOL,
+                margin: float = 0.0) -> Solution:
         """Nearest point (in scaled units θ/d) of the set to θ, certified; ``figure`` = that
         distance. With nonconvex rows: nearest point of a convex inner restriction, refined by
-        the convex–concave procedure (a local answer)."""
+        the convex–concave procedure (a local answer). ``margin`` ≥ 0: nearest point with every
+        row tightened to v(θ) ≤ −margin·(1 + |θ/d|²), a margin on the rows' Rayleigh quotient
+        that is the same at every scale of θ (plain projection when no such point exists)."""
         from ..select.quadratic import project
 
-        return project(self, theta, solver=solver, tol=tol)
+        return project(self, theta, solver=solver, tol=tol, margin=margin)
 
     def outer_bound(self, solver=None, *, rows=None, box: bool = True):
         """A convex outer bound by the S-lemma (Shor SDP, cvxpy with ``solver`` "clarabel" or

@@ -1,6 +1,6 @@
 """Signals: discrete LTI filters stepped a sample at a time, and running integrals."""
 
-from .lti import DiscreteFilter, discretize
+from .lti import DiscreteFilter, FilterBank, discretize
 from .running import RunningGram
 
-__all__ = ["DiscreteFilter", "RunningGram", "discretize"]
+__all__ = ["DiscreteFilter", "FilterBank", "RunningGram", "discretize"]

@@ -72,3 +72,31 @@ class DiscreteFilter:
 
     def reset(self) -> None:
         self._x[:] = 0.0
+
+
+class FilterBank:
+    """Several SISO filters F_1..F_K applied to the same ``channels`` inputs, stepped as one
+    block-diagonal system (one matrix product per sample): ``step(u)`` returns a (K, channels)
+    array, row k the output of F_k. The states start at zero."""
+
+    def __init__(self, systems, dt: float, channels: int = 1):
+        parts = [discretize(system, dt) for system in systems]
+        if not parts:
+            raise InvalidInputError("a filter bank needs at least one filter")
+        import scipy.linalg
+
+        self.A = scipy.linalg.block_diag(*[p[0] for p in parts])
+        self.B = np.vstack([p[1] for p in parts])
+        self.C = scipy.linalg.block_diag(*[p[2] for p in parts])
+        self.D = np.vstack([p[3] for p in parts])
+        self.dt = float(dt)
+        self._x = np.zeros((self.A.shape[0], int(channels)))
+
+    def step(self, u) -> np.ndarray:
+        u = np.asarray(u, dtype=float).reshape(1, -1)
+        y = self.C @ self._x + self.D @ u
+        self._x = self.A @ self._x + self.B @ u
+        return y
+
+    def reset(self) -> None:
+        self._x[:] = 0.0
