@@ -52,28 +52,6 @@ def discretize(system, dt: float):
     return Ad, Bd, Cd, Dd
 
 
-class DiscreteFilter:
-    """y_k = C x_k + D u_k, x_{k+1} = A x_k + B u_k, for ``channels`` inputs at once.
-
-    ``step(u)`` takes the input of sample k (a scalar or one value per channel) and returns the
-    output of sample k; the state starts at zero.
-    """
-
-    def __init__(self, system, dt: float, channels: int = 1):
-        self.A, self.B, self.C, self.D = discretize(system, dt)
-        self.dt = float(dt)
-        self._x = np.zeros((self.A.shape[0], int(channels)))
-
-    def step(self, u) -> np.ndarray:
-        u = np.asarray(u, dtype=float).reshape(1, -1)
-        y = self.C @ self._x + self.D @ u
-        self._x = self.A @ self._x + self.B @ u
-        return y[0]
-
-    def reset(self) -> None:
-        self._x[:] = 0.0
-
-
 class FilterBank:
     """Several SISO filters F_1..F_K applied to the same ``channels`` inputs, stepped as one
     block-diagonal system (one matrix product per sample): ``step(u)`` returns a (K, channels)
@@ -100,3 +78,18 @@ class FilterBank:
 
     def reset(self) -> None:
         self._x[:] = 0.0
+
+
+class DiscreteFilter(FilterBank):
+    """y_k = C x_k + D u_k, x_{k+1} = A x_k + B u_k, for ``channels`` inputs at once: a bank of
+    one filter.
+
+    ``step(u)`` takes the input of sample k (a scalar or one value per channel) and returns the
+    output of sample k; the state starts at zero.
+    """
+
+    def __init__(self, system, dt: float, channels: int = 1):
+        super().__init__([system], dt, channels)
+
+    def step(self, u) -> np.ndarray:
+        return super().step(u)[0]
