@@ -15,17 +15,22 @@ from unfalsified_opt.plants.spacecraft import (
     is_stable,
 )
 from unfalsified_opt.scenarios.spacecraft import (
+    add_priors,
     band_filters,
     design_nominal,
     monte_carlo,
     nominal_model,
     prior_halfspaces,
     reference,
+    rms_error,
+    run,
+    safety_grid,
     simulate_channel,
     spec_constraints,
     true_model,
     weights,
 )
+from unfalsified_opt.sets.quadratic import QuadraticSet
 from unfalsified_opt.signals import DiscreteFilter, FilterBank, RunningGram
 
 
@@ -154,6 +159,66 @@ def test_band_tests_are_the_specification_on_filtered_signals():
         np.testing.assert_allclose(got, expected, rtol=1e-8, atol=1e-9 * norm_r)
 
 
+def test_configured_bands_leave_no_gap_between_their_half_power_bands():
+    """A violation confined between two bands would be diluted in both tests: the configured
+    centres are close enough for neighbouring half-power bands to overlap."""
+    config = load_config("spacecraft")
+    q = config["unfalsified"]["band_quality"]
+    f = np.asarray(config["unfalsified"]["bands_hz"])
+    half = np.sqrt(1.0 + 1.0 / (4 * q * q))
+    lower, upper = f * (half - 1 / (2 * q)), f * (half + 1 / (2 * q))
+    for (num, den), lo, hi in zip(band_filters(config)[1:], lower, upper, strict=True):
+        gain = np.abs(np.polyval(num, 2j * np.pi * np.array([lo, hi]))
+                      / np.polyval(den, 2j * np.pi * np.array([lo, hi])))
+        np.testing.assert_allclose(gain, 1 / np.sqrt(2), rtol=1e-9)  # the edges are half power
+    assert np.all(np.diff(f) > 0) and np.all(upper[:-1] >= lower[1:])
+
+
+def test_safety_grid_counts_exactly_the_good_controllers_the_set_excludes():
+    config = load_config("spacecraft")
+    cfg = config["unfalsified"]
+    S = QuadraticSet.box(cfg["theta_lower"], cfg["theta_upper"], scale=cfg["theta_scale"])
+    add_priors(S, config)
+    lower, upper = [0.01, 1.0], [1.0, 100.0]
+    clean = safety_grid(config, "azimuth", S, 12, 12, lower=lower, upper=upper)
+    assert clean["truly_meeting"] > 0 and clean["truly_meeting_but_falsified"] == 0
+    S.add_halfspaces(np.array([[1.0, 0.0]]), np.array([0.1]), t=1.0)  # falsify θ₁ > 0.1
+    cut = safety_grid(config, "azimuth", S, 12, 12, lower=lower, upper=upper)
+    model, W = true_model(config, "azimuth"), weights(config)
+    omega = frequency_grid(model, 800)
+    expected = sum(frequency_check(model, np.array([a, b]), W, omega)["meets"] and a > 0.1
+                   for a in np.geomspace(0.01, 1.0, 12) for b in np.geomspace(1.0, 100.0, 12))
+    assert cut["truly_meeting"] == clean["truly_meeting"]
+    assert cut["truly_meeting_but_falsified"] == expected > 0
+    assert all(e[0] > 0.1 for e in cut["falsified_examples"])
+    with pytest.raises(InvalidInputError):
+        safety_grid(config, "azimuth", S, 4, 4, lower=[0.0, 1.0], upper=[1.0, 10.0])
+
+
+def test_run_writes_the_tracking_comparison_on_the_window_after_the_last_switch(tmp_path):
+    config = apply_overrides(load_config("spacecraft"),
+                             ["simulation.duration=120", "monte_carlo.draws=0"])
+    summary = run(config, tmp_path, plot=False, quiet=True)
+    data = np.load(tmp_path / "trajectory.npz", allow_pickle=False)
+    for channel, m in summary["channels"].items():
+        window = m["tracking_after_last_switch"]
+        assert window["since_s"] == m["last_switch_s"] is not None
+        e = (data[f"{channel}__r"] - data[f"{channel}__y"])[data["t"] >= window["since_s"]]
+        assert window["unfalsified_rms_rad"] == pytest.approx(np.sqrt(np.mean(e**2)))
+        assert window["nominal_fixed_rms_rad"] > 0
+        assert m["safety_zoom"]["truly_meeting_but_falsified"] == 0
+        assert m["safety_zoom"]["truly_meeting"] > m["safety"]["truly_meeting"]
+
+
+def test_rms_error_over_a_window():
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=60"])
+    result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0))
+    e = result.r - result.y
+    assert rms_error(result) == pytest.approx(np.sqrt(np.mean(e**2)))
+    assert rms_error(result, 30.0) == pytest.approx(np.sqrt(np.mean(e[result.t >= 30.0] ** 2)))
+    assert rms_error(result, 1e6) is None
+
+
 def test_short_run_streams_the_tests_every_check_without_losing_control():
     config = apply_overrides(load_config("spacecraft"), ["simulation.duration=50"])
     result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0))
@@ -193,6 +258,10 @@ def test_monte_carlo_is_seeded_and_reports_per_draw_outcomes():
     a = monte_carlo(config, 3, seed=4)
     b = monte_carlo(config, 3, seed=4)
     assert a == b and a["draws"] == 3
+    totals = a["safety_zoom_totals"]
+    assert totals["truly_meeting"] == sum(r["safety_truly_meeting"] for r in a["runs"]) > 0
+    assert totals["truly_meeting_but_falsified"] == sum(
+        r["safety_truly_meeting_but_falsified"] for r in a["runs"])
     freqs = [r["mode_frequency_hz"] for r in a["runs"]]
     assert all(0.075 - 1e-12 <= f <= 0.125 + 1e-12 for f in freqs) and len(set(freqs)) == 3
     meets = np.mean([r["final_meets_spec"] for r in a["runs"]])

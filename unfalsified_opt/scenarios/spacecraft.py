@@ -265,13 +265,20 @@ def design_nominal(config: dict, n: int = 60) -> np.ndarray:
     return best
 
 
-def safety_grid(config: dict, channel: str, S, n1: int = 40, n2: int = 40, n_freq: int = 800):
-    """Grid θ over Θ₀ (log-spaced θ₁ and θ₂ > 0) on the true plant: the controllers that truly
-    meet the specification, and how many of them the data falsified."""
+def safety_grid(config: dict, channel: str, S, n1: int = 40, n2: int = 40, n_freq: int = 800,
+                *, lower=None, upper=None):
+    """Grid θ log-spaced over ``lower``..``upper`` (default Θ₀'s box, θ₂ from 10⁻³) on the true
+    plant: the controllers that truly meet the specification, and how many of them the data
+    falsified."""
     cfg = config["unfalsified"]
-    lo, hi = np.asarray(cfg["theta_lower"], float), np.asarray(cfg["theta_upper"], float)
-    th1 = np.logspace(math.log10(lo[0]), math.log10(hi[0]), n1)
-    th2 = np.logspace(-3, math.log10(hi[1]), n2)
+    if lower is None or upper is None:
+        lower = [float(cfg["theta_lower"][0]), 1e-3]
+        upper = [float(v) for v in cfg["theta_upper"]]
+    lo, hi = np.asarray(lower, float), np.asarray(upper, float)
+    if lo.shape != (2,) or hi.shape != (2,) or not np.all((0 < lo) & (lo < hi)):
+        raise InvalidInputError("a safety grid needs 0 < lower < upper in both coordinates")
+    th1 = np.geomspace(lo[0], hi[0], n1)
+    th2 = np.geomspace(lo[1], hi[1], n2)
     model, W = true_model(config, channel), weights(config)
     omega = frequency_grid(model, n_freq)
     good, falsified = [], []
@@ -282,9 +289,18 @@ def safety_grid(config: dict, channel: str, S, n1: int = 40, n2: int = 40, n_fre
                 good.append(theta)
                 if not S.contains(theta):
                     falsified.append(theta)
-    return {"grid": [n1, n2], "n_frequencies": int(omega.size), "truly_meeting": len(good),
+    return {"grid": [n1, n2], "lower": lo.tolist(), "upper": hi.tolist(),
+            "n_frequencies": int(omega.size), "truly_meeting": len(good),
             "truly_meeting_but_falsified": len(falsified),
             "falsified_examples": [t.tolist() for t in falsified[:5]]}
+
+
+def zoom_safety(config: dict, channel: str, S) -> dict:
+    """The safety grid over the ``[safety]`` zoom box, where the good controllers lie: a finer
+    test than the grid over the whole Θ₀, in which they are a handful of points."""
+    z = config["safety"]
+    n1, n2 = (int(v) for v in z["zoom_grid"])
+    return safety_grid(config, channel, S, n1, n2, lower=z["zoom_lower"], upper=z["zoom_upper"])
 
 
 def channel_metrics(config: dict, result: ChannelResult, *, grid: bool = True) -> dict:
@@ -320,12 +336,14 @@ def channel_metrics(config: dict, result: ChannelResult, *, grid: bool = True) -
     }
     if grid:
         out["safety"] = safety_grid(config, result.channel, result.unfalsified_set)
+        out["safety_zoom"] = zoom_safety(config, result.channel, result.unfalsified_set)
     return out
 
 
-def rms_error(result: ChannelResult) -> float:
-    ran = np.isfinite(result.y)
-    return float(np.sqrt(np.mean((result.r[ran] - result.y[ran]) ** 2)))
+def rms_error(result: ChannelResult, since: float = 0.0) -> float | None:
+    """RMS pointing error r − y over the simulated samples at t ≥ ``since``."""
+    ran = np.isfinite(result.y) & (result.t >= since)
+    return float(np.sqrt(np.mean((result.r[ran] - result.y[ran]) ** 2))) if ran.any() else None
 
 
 def fixed_metrics(result: ChannelResult) -> dict:
@@ -353,6 +371,7 @@ def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
         result = simulate_channel(cfg, "elevation", rng=np.random.default_rng([seed, 2, i]),
                                   solver=solver)
         m = channel_metrics(cfg, result, grid=False)
+        safety = zoom_safety(cfg, "elevation", result.unfalsified_set)
         runs.append({"mode_uncertainty": float(shift),
                      "mode_frequency_hz": float(cfg["plant"]["mode_frequency_hz"]) * (1 + shift),
                      "bounded": m["bounded"], "switches": m["switches"],
@@ -361,7 +380,10 @@ def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
                      "final_stable": m["final_peaks"]["stable"],
                      "final_W1_T_er": m["final_peaks"]["W1_T_er"],
                      "final_W2_T_ur": m["final_peaks"]["W2_T_ur"],
-                     "nominal_meets_spec": m["nominal_meets_spec_on_true_plant"]})
+                     "nominal_meets_spec": m["nominal_meets_spec_on_true_plant"],
+                     "safety_truly_meeting": safety["truly_meeting"],
+                     "safety_truly_meeting_but_falsified":
+                         safety["truly_meeting_but_falsified"]})
     last = np.array([r["last_switch_s"] for r in runs if r["last_switch_s"] is not None])
     return {
         "draws": len(runs), "seed": seed, "mode_uncertainty_range": [lo, hi],
@@ -370,6 +392,10 @@ def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
         "fraction_nominal_meets_spec": float(np.mean([r["nominal_meets_spec"] for r in runs]))
         if runs else None,
         "fraction_bounded": float(np.mean([r["bounded"] for r in runs])) if runs else None,
+        "safety_zoom_totals": {
+            "truly_meeting": sum(r["safety_truly_meeting"] for r in runs),
+            "truly_meeting_but_falsified": sum(r["safety_truly_meeting_but_falsified"]
+                                               for r in runs)},
         "last_switch_s": {"min": float(last.min()), "median": float(np.median(last)),
                           "max": float(last.max()), "runs_without_switch": len(runs) - last.size}
         if last.size else {"runs_without_switch": len(runs)},
@@ -401,8 +427,13 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     nominal = np.asarray(config["unfalsified"]["nominal_theta"], float)
     fixed = [simulate_channel(config, c, rng=np.random.default_rng([seed, 3, i]), solver=solver,
                               fixed_theta=nominal) for i, c in enumerate(channels)]
-    for f in fixed:
-        metrics[f.channel]["nominal_fixed_run"] = fixed_metrics(f)
+    for r, f in zip(results, fixed, strict=True):
+        m = metrics[f.channel]
+        m["nominal_fixed_run"] = fixed_metrics(f)
+        since = m["last_switch_s"] or 0.0  # Fig. 3.45 on a common window, after adaptation
+        m["tracking_after_last_switch"] = {"since_s": since,
+                                           "unfalsified_rms_rad": rms_error(r, since),
+                                           "nominal_fixed_rms_rad": rms_error(f, since)}
     draws = int(config["monte_carlo"]["draws"])
     mc = monte_carlo(config, draws, seed, solver=solver) if draws > 0 else None
     arrays = {"t": results[0].t, "channels": np.array(channels)}
@@ -429,12 +460,17 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
                   f"{m['final_meets_spec_on_true_plant']} (nominal: "
                   f"{m['nominal_meets_spec_on_true_plant']}); safety: "
                   f"{m['safety']['truly_meeting_but_falsified']} of "
-                  f"{m['safety']['truly_meeting']} good grid controllers falsified")
+                  f"{m['safety']['truly_meeting']} good grid controllers falsified "
+                  f"({m['safety_zoom']['truly_meeting_but_falsified']} of "
+                  f"{m['safety_zoom']['truly_meeting']} on the zoomed grid)")
         if mc is not None:
             print(f"Monte Carlo ({mc['draws']} draws of the elevation mode): final controller "
                   f"meets the spec in {mc['fraction_final_meets_spec']:.0%} (nominal: "
                   f"{mc['fraction_nominal_meets_spec']:.0%}); last switch "
-                  f"{mc['last_switch_s']}")
+                  f"{mc['last_switch_s']}; safety: "
+                  f"{mc['safety_zoom_totals']['truly_meeting_but_falsified']} of "
+                  f"{mc['safety_zoom_totals']['truly_meeting']} good zoomed-grid controllers "
+                  "falsified over the draws")
         print(f"wrote {out_dir}/summary.json, trajectory.npz, events.csv"
               + (", figures/*.png" if plot else ""))
     return summary
