@@ -242,6 +242,39 @@ def test_the_initial_controller_is_falsified_and_replaced_by_a_certified_one():
     assert not S.contains(config["unfalsified"]["initial_theta"])
 
 
+def test_the_per_sample_step_makes_no_solver_call(monkeypatch):
+    """Every barrier solve of a run happens inside the selection rule, and the rule runs only
+    at the events: streaming the Grams and checking θ̂ against new rows is NumPy work."""
+    import unfalsified_opt.select._barrier as barrier
+
+    inside, calls, selections = [False], {True: 0, False: 0}, []
+    solve = barrier.solve
+
+    def counting_solve(*args, **kwargs):
+        calls[inside[0]] += 1
+        return solve(*args, **kwargs)
+
+    class Counting:
+        def __init__(self, rule):
+            self.inner, self.name, self.solver = rule, rule.name, rule.solver
+
+        def select(self, S, previous, hint):
+            inside[0] = True
+            selections.append(S.n_constraints)
+            try:
+                return self.inner.select(S, previous, hint)
+            finally:
+                inside[0] = False
+
+    monkeypatch.setattr(barrier, "solve", counting_solve)
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=200"])
+    result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0),
+                              wrap_rule=Counting)
+    assert calls[False] == 0 and calls[True] >= len(selections)  # the counter is live
+    assert len(selections) == len(result.events) >= 1
+    assert len(selections) < 200 // config["simulation"]["dt"] / 100  # events, not samples
+
+
 def test_fixed_controller_run_reports_when_its_own_data_falsify_it():
     config = apply_overrides(load_config("spacecraft"), ["simulation.duration=120"])
     initial = config["unfalsified"]["initial_theta"]
