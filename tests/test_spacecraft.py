@@ -288,9 +288,10 @@ def test_fixed_controller_run_reports_when_its_own_data_falsify_it():
 
 def test_monte_carlo_is_seeded_and_reports_per_draw_outcomes():
     config = apply_overrides(load_config("spacecraft"), ["simulation.duration=120"])
-    a = monte_carlo(config, 3, seed=4)
+    ticks = []
+    a = monte_carlo(config, 3, seed=4, progress=ticks.append)
     b = monte_carlo(config, 3, seed=4)
-    assert a == b and a["draws"] == 3
+    assert a == b and a["draws"] == 3 and ticks == [1, 1, 1]
     totals = a["safety_zoom_totals"]
     assert totals["truly_meeting"] == sum(r["safety_truly_meeting"] for r in a["runs"]) > 0
     assert totals["truly_meeting_but_falsified"] == sum(

@@ -353,10 +353,11 @@ def fixed_metrics(result: ChannelResult) -> dict:
             "falsified_by_its_data_at_s": result.falsified_at}
 
 
-def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
+def monte_carlo(config: dict, draws: int, seed: int, *, solver=None, progress=None) -> dict:
     """The elevation channel over the uncertain mode frequency: ``draws`` seeded runs with the
     true mode at nominal × (1 + U(lo, hi)); per draw whether the final controller meets the
-    specification on that draw's plant, and when the last switch happened."""
+    specification on that draw's plant, when the last switch happened, and the zoomed safety
+    grid. ``progress(1)`` is called after each draw."""
     import copy
 
     lo, hi = (float(v) for v in config["monte_carlo"]["mode_uncertainty"])
@@ -384,6 +385,8 @@ def monte_carlo(config: dict, draws: int, seed: int, *, solver=None) -> dict:
                      "safety_truly_meeting": safety["truly_meeting"],
                      "safety_truly_meeting_but_falsified":
                          safety["truly_meeting_but_falsified"]})
+        if progress is not None:
+            progress(1)
     last = np.array([r["last_switch_s"] for r in runs if r["last_switch_s"] is not None])
     return {
         "draws": len(runs), "seed": seed, "mode_uncertainty_range": [lo, hi],
@@ -409,7 +412,7 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     from pathlib import Path
 
     from ..outputs import versions, write_events, write_summary, write_trajectory
-    from ..progress import run_with_progress
+    from ..progress import progress_meter, run_with_progress
 
     started = time.perf_counter()
     out_dir = Path(out_dir)
@@ -435,7 +438,13 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
                                            "unfalsified_rms_rad": rms_error(r, since),
                                            "nominal_fixed_rms_rad": rms_error(f, since)}
     draws = int(config["monte_carlo"]["draws"])
-    mc = monte_carlo(config, draws, seed, solver=solver) if draws > 0 else None
+    mc = None
+    if draws > 0:
+        meter = progress_meter(draws, "spacecraft Monte Carlo", not quiet)
+        try:
+            mc = monte_carlo(config, draws, seed, solver=solver, progress=meter.update)
+        finally:
+            meter.close()
     arrays = {"t": results[0].t, "channels": np.array(channels)}
     for r in results:
         for key in ("r", "y", "u", "theta_hat"):
