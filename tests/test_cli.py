@@ -47,6 +47,31 @@ def test_unknown_scenario_and_missing_file(tmp_path, capsys):
     assert "no such scenario file" in capsys.readouterr().err
 
 
+def test_scenario_file_must_have_the_packaged_keys(tmp_path, capsys):
+    import importlib.resources
+
+    text = (importlib.resources.files("unfalsified_opt.scenario_configs")
+            / "spacecraft.toml").read_text(encoding="utf-8")
+    missing = tmp_path / "missing.toml"
+    missing.write_text(text.replace("zoom_grid = [40, 40]", ""), encoding="utf-8")
+    assert main(["run", str(missing), "--out", str(tmp_path / "a")]) == 2
+    err = capsys.readouterr().err
+    assert "missing safety.zoom_grid" in err and len(err.strip().splitlines()) == 1
+    typo = tmp_path / "typo.toml"
+    typo.write_text(text.replace("check_every =", "check_evry ="), encoding="utf-8")
+    assert main(["run", str(typo), "--out", str(tmp_path / "b")]) == 2
+    assert ("unknown option 'unfalsified.check_evry'; did you mean unfalsified.check_every"
+            in capsys.readouterr().err)
+    extra = tmp_path / "extra.toml"
+    extra.write_text(text + "\n[plantt]\ninertia = 1.0\n", encoding="utf-8")
+    assert main(["run", str(extra), "--out", str(tmp_path / "c")]) == 2
+    assert "unknown option 'plantt.inertia'; did you mean plant.inertia" in (
+        capsys.readouterr().err)
+    same = tmp_path / "same.toml"
+    same.write_text(text, encoding="utf-8")
+    assert load_config(str(same)) == load_config("spacecraft")
+
+
 def test_run_writes_the_documented_outputs(tmp_path):
     assert main(["run", "robot-arm", "--out", str(tmp_path), "--seed", "3", *SHORT,
                  "--set", "actuator.bandwidths_hz=[inf, 20.0]"]) == 0

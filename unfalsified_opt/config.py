@@ -36,7 +36,26 @@ def load_config(name_or_path: str) -> dict:
         raise InvalidInputError(f"{name_or_path}: invalid TOML: {exc}") from exc
     if "scenario" not in config:
         raise InvalidInputError(f"{name_or_path}: missing the top-level 'scenario' key")
+    if path.suffix == ".toml" and config["scenario"] in scenario_names():
+        _check_against_packaged(config, path)
     return config
+
+
+def _check_against_packaged(config: dict, path: Path) -> None:
+    """A scenario file of a packaged scenario has exactly the packaged file's keys: a missing
+    key would fail deep inside the run, and a misspelt one would be silently ignored."""
+    packaged = load_config(config["scenario"])
+    have, want = set(_keys(config)), set(_keys(packaged))
+    unknown = sorted(have - want)
+    if unknown:
+        close = difflib.get_close_matches(unknown[0], sorted(want), n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UnknownOptionError(f"{path}: unknown option {unknown[0]!r}{hint}")
+    missing = sorted(want - have)
+    if missing:
+        raise InvalidInputError(
+            f"{path}: missing {', '.join(missing)} (a {config['scenario']!r} file needs every "
+            f"key of the packaged scenarios/{config['scenario']}.toml)")
 
 
 def _keys(config: dict, prefix: str = "") -> list[str]:
