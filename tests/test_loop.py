@@ -10,6 +10,7 @@ import pytest
 from unfalsified_opt import EmptySetError, HalfspaceSet, InvalidInputError
 from unfalsified_opt.loop import EVENT_FIELDS, Supervisor, SupervisorConfig
 from unfalsified_opt.select.rules import ChebyshevRule
+from unfalsified_opt.solution import Solution, Status
 
 
 @dataclass(frozen=True)
@@ -63,6 +64,43 @@ def test_pending_controller_is_checked_against_data_arriving_during_the_delay():
     assert len(rule.calls) == 2
     assert sup.set.contains(sup.candidate)
     assert not np.allclose(sup.candidate, first)
+
+
+@dataclass(frozen=True)
+class NoPointRule:
+    """A search that finds no point and proves nothing (a nonconvex set searched locally)."""
+
+    calls: list = field(default_factory=list)
+    solver: str | None = None
+    name: str = "no_point"
+
+    def select(self, S, previous, hint):
+        self.calls.append(S.n_constraints)
+        return Solution(Status.OPTIMAL_INACCURATE, None, float("nan"), "radius", "test",
+                        message="no point found; emptiness not proven")
+
+
+@pytest.mark.parametrize("growth, expected",
+                         [(2.0, [2, 4, 8, 16, 32]), (1.0, list(range(2, 41, 2)))])
+def test_a_failed_search_is_retried_when_the_rows_have_grown(growth, expected):
+    """Each falsifying sample adds 2 rows; after a failure the next search waits until the
+    set holds ``retry_growth`` times as many rows (1: at every falsifying sample)."""
+    rule = NoPointRule()
+    sup = Supervisor(line_set(), [5.0], SupervisorConfig(rule=rule, retry_growth=growth))
+    for k in range(20):
+        assert sup.observe_slabs(0.01 * k, [[1.0]], [0.0], 1.0)  # θ = 5 stays falsified
+    assert rule.calls == [m for m in expected if m <= 40]
+    assert [e.kind for e in sup.events] == ["selection_failed"] * len(rule.calls)
+    assert sup.active_theta(1.0).tolist() == [5.0]  # no point: the controller stays
+    sup.reset_data(1.0)
+    sup.observe_slabs(1.0, [[1.0]], [0.0], 1.0)
+    assert rule.calls[-1] == 2  # a data reset ends the wait
+
+
+def test_retry_growth_is_validated():
+    for bad in (0.5, float("nan"), float("inf")):
+        with pytest.raises(InvalidInputError, match="retry_growth"):
+            SupervisorConfig(retry_growth=bad)
 
 
 def inconsistent(policy, **kwargs):

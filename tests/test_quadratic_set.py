@@ -250,6 +250,41 @@ def test_nonconvex_pair_off_centre_from_a_symmetric_start():
     assert np.sum((theta - [0.5, 0]) ** 2) <= 4.0
 
 
+DATA = __import__("pathlib").Path(__file__).parent / "data"
+
+
+def test_mixed_scale_nonconvex_event_found_from_a_far_start():
+    """A captured spacecraft event (705 nonconvex rows, η = 0, QuadraticSet.save) whose
+    feasible points all have θ₁ < 1 on the box θ₁ ∈ [5e-6, 1e4]. From the controller in the
+    loop, (1e4, 0), the box centre and uniform spread starts, the convex–concave procedure ends
+    at local optima with slack −1.6 (before geometric starts: no point, every sample)."""
+    S = QuadraticSet.load(DATA / "spacecraft_nonconvex_event.npz")
+    assert S.n_constraints == 705 and set(S.kinds()) == {"nonconvex"}
+    result = S.deepest_point(previous=[1e4, 3.79e-10])
+    assert result.status == Status.OPTIMAL and result.ok
+    assert result.theta[0] < 1.0
+    assert np.max(S.values(result.theta)) <= 0.0 and S.box_violation(result.theta) <= 0.0
+
+
+def test_starts_are_spread_geometrically_along_wide_box_sides():
+    from unfalsified_opt.select.quadratic import MAX_STARTS, _Geometry, _halton, _starts
+
+    wide = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=[1.0, 10.0])
+    wide.add_quadratic(*outside_disc([0, 0], 1.0))
+    starts = np.array(_starts(_Geometry(wide), None)) * wide.scale
+    assert np.all((starts >= wide.lower) & (starts <= wide.upper))
+    small = starts[np.all(starts < 1.0, axis=1)]  # a decade-scale region in both coordinates
+    assert len(small) >= 2 and np.all(small > 0)
+    narrow = QuadraticSet.box([1.0, 1.0], [2.0, 3.0])
+    narrow.add_quadratic(*outside_disc([0, 0], 1.0))
+    starts = np.array(_starts(_Geometry(narrow), [1.5, 2.0])) * narrow.scale
+    halton = [[1.0, 1.0] + np.array([1.0, 2.0]) * _halton(k, 2) for k in range(1, MAX_STARTS)]
+    np.testing.assert_allclose(starts, [[1.5, 2.0], [1.5, 2.0], *halton])  # all linear
+    convex = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4])
+    convex.add_quadratic(*disc([1, 1], 1.0))
+    assert len(_starts(_Geometry(convex), None)) == 1  # one pass is globally optimal
+
+
 def test_empty_nonconvex_pair_is_proven_infeasible():
     S = unit_set()
     S.add_quadratic(*outside_disc([0, 0], 1.0))

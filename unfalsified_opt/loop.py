@@ -17,6 +17,11 @@ the loop after the computation delay. An empty set is a result, handled by a log
   Theorem 2.4);
 - ``keep``: keep the last controller and suspend falsification until the next data reset;
 - ``raise``: raise :class:`EmptySetError`.
+
+A selection that finds no point and cannot prove the set empty (a nonconvex set searched
+locally) is logged as ``selection_failed`` and the controller stays. The next attempt waits
+until the set holds ``retry_growth`` times as many rows: with more rows the set only shrinks, so
+retrying at every sample would repeat the same failing search at every sample.
 """
 
 from __future__ import annotations
@@ -46,6 +51,7 @@ class SupervisorConfig:
     relax_selection: str = "rule"
     window: float = 0.05
     falsify_tol: float = 0.0
+    retry_growth: float = 2.0
 
     def __post_init__(self):
         if self.empty_policy not in EMPTY_POLICIES:
@@ -60,6 +66,8 @@ class SupervisorConfig:
             raise InvalidInputError(f"window must be a positive number, got {self.window}")
         if not (np.isfinite(self.relax_margin) and self.relax_margin >= 0):
             raise InvalidInputError(f"relax_margin must be non-negative, got {self.relax_margin}")
+        if not (np.isfinite(self.retry_growth) and self.retry_growth >= 1):
+            raise InvalidInputError(f"retry_growth must be at least 1, got {self.retry_growth}")
 
 
 @dataclass(frozen=True)
@@ -103,6 +111,7 @@ class Supervisor:
         self._suspended = False
         self._last_sample = None
         self._relaxed_at: float | None = None
+        self._retry_at = 0  # after a failed selection: the row count of the next attempt
         self.events: list[Event] = []
 
     @property
@@ -142,6 +151,7 @@ class Supervisor:
         self._hint = None
         self._suspended = False
         self._relaxed_at = None
+        self._retry_at = 0
         self._log(t, "data_reset", figure=float("nan"), theta=self.candidate)
 
     # ------------------------------------------------------------------ internals
@@ -154,6 +164,7 @@ class Supervisor:
         self.set.set_level(1.0)
         self._relaxed_at = None
         self._hint = None
+        self._retry_at = 0
         self._log(t, "retighten", figure=1.0, theta=self.candidate)
         return self.set.n_prior
 
@@ -163,12 +174,15 @@ class Supervisor:
         worst, row = self.set.worst_violation(self.candidate, start)
         if worst <= self.config.falsify_tol:
             return False
+        if self.set.n_constraints < self._retry_at:
+            return True  # falsified, but the last search found no point: wait for more rows
         _, tag, norm = self.set.describe_row(row)
         self._select(t, "falsified", worst * norm, tag)
         return True
 
     def _select(self, t, kind, amount=float("nan"), tag=-1) -> None:
         sol = self.config.rule.select(self.set, self.candidate, self._hint)
+        self._retry_at = 0
         if sol.ok:
             self._accept(t, kind, sol, amount, tag)
         elif sol.status == Status.INFEASIBLE:
@@ -176,6 +190,7 @@ class Supervisor:
             self._on_empty(t)
         else:
             self._log(t, "selection_failed", sol=sol, violation=amount, tag=tag)
+            self._retry_at = int(np.ceil(self.config.retry_growth * self.set.n_constraints))
 
     def _accept(self, t, kind, sol: Solution, amount=float("nan"), tag=-1) -> None:
         self._pending = np.array(sol.theta, dtype=float)

@@ -167,6 +167,44 @@ def _halton(k: int, n: int) -> np.ndarray:
     return point
 
 
+WIDE = 1e3
+"""A box side is *wide* when it spans more than this many times its lower magnitude: starts
+are then also spread geometrically along it (mixed scales, θ₁ ∈ [5e-6, 1e4])."""
+FLOOR = 1e-9
+"""A wide side with lower bound ≤ 0 is spread geometrically from this fraction of its upper
+bound."""
+
+
+def _geometric_sides(lo, hi):
+    """(wide?, geometric lower end) per coordinate of the scaled box."""
+    floor = np.maximum(lo, FLOOR * hi)
+    return (hi > 0) & (hi > WIDE * np.maximum(lo, FLOOR * hi)) & (lo >= 0), floor
+
+
+def _starts(geo: _Geometry, previous) -> list[np.ndarray]:
+    """Start points of the convex–concave procedure: the previous point, the box centre and,
+    for nonconvex rows, spread points. On wide sides half the spread points, and one more
+    centre, are geometric, so that a feasible region a few decades below the upper bound is
+    not left to luck: uniform points in [5e-6, 1e4] almost never fall below 1."""
+    starts = []
+    if previous is not None:
+        starts.append(geo.interior(np.asarray(previous, dtype=float) / geo.d))
+    centre = 0.5 * (geo.lo + geo.hi)
+    starts.append(centre)
+    if not bool(np.any(geo.kind == 3)):
+        return starts
+    wide, floor = _geometric_sides(geo.lo, geo.hi)
+    if np.any(wide):
+        starts.append(geo.interior(np.where(wide, np.sqrt(floor * geo.hi), centre)))
+    for k in range(1, MAX_STARTS):
+        h = _halton(k, geo.n)
+        linear = geo.lo + (geo.hi - geo.lo) * h
+        if k % 2 == 0 and np.any(wide):
+            linear = np.where(wide, floor * (geo.hi / floor) ** h, linear)
+        starts.append(geo.interior(linear))
+    return starts
+
+
 def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
                   margin: float = 0.0) -> Solution:
     """See QuadraticSet.deepest_point; ``margin`` > 0 works on the tightened rows of
@@ -179,13 +217,8 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
         return Solution(Status.OPTIMAL, centre * geo.d, float("inf"), "slack", "none",
                         certified=True, max_violation=0.0,
                         total_time=time.perf_counter() - started)
-    starts = []
-    if previous is not None:
-        starts.append(geo.interior(np.asarray(previous, dtype=float) / geo.d))
-    starts.append(centre)
+    starts = _starts(geo, previous)
     nonconvex = bool(np.any(geo.kind == 3))
-    if nonconvex:
-        starts += [geo.lo + (geo.hi - geo.lo) * _halton(k, geo.n) for k in range(1, MAX_STARTS)]
     stats = _Stats()
     best = None
     for k, x0 in enumerate(starts):
