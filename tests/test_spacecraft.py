@@ -210,6 +210,18 @@ def test_run_writes_the_tracking_comparison_on_the_window_after_the_last_switch(
         assert m["safety_zoom"]["truly_meeting"] > m["safety"]["truly_meeting"]
 
 
+def test_run_writes_every_documented_figure(tmp_path):
+    config = apply_overrides(load_config("spacecraft"),
+                             ["simulation.duration=120", "monte_carlo.draws=2"])
+    summary = run(config, tmp_path, quiet=True)
+    assert summary["monte_carlo"]["draws"] == 2
+    names = [f"{kind}_{channel}" for channel in ("azimuth", "elevation")
+             for kind in ("switching", "region", "frequency", "tracking")] + ["monte_carlo"]
+    written = sorted(p.stem for p in (tmp_path / "figures").glob("*.png"))
+    assert written == sorted(names)
+    assert all((tmp_path / "figures" / f"{n}.png").stat().st_size > 10_000 for n in names)
+
+
 def test_rms_error_over_a_window():
     config = apply_overrides(load_config("spacecraft"), ["simulation.duration=60"])
     result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0))

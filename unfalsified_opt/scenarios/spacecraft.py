@@ -454,7 +454,7 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     if plot:
         from .spacecraft_figures import write_figures
 
-        write_figures(out_dir / "figures", results, config, fixed)
+        write_figures(out_dir / "figures", results, config, fixed, mc)
     summary = {"scenario": "spacecraft", "parameters": config, "seed": seed,
                "solver": solver or "default", "versions": versions(),
                "wall_time_s": time.perf_counter() - started, "channels": metrics,

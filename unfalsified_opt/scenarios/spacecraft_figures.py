@@ -31,8 +31,9 @@ def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.n
     return inside.reshape(T1.shape)
 
 
-def write_figures(out_dir: Path, results, config, fixed=()) -> list[Path]:
-    """Figures per channel; ``fixed`` are the nominal fixed-controller runs for comparison."""
+def write_figures(out_dir: Path, results, config, fixed=(), monte_carlo=None) -> list[Path]:
+    """Figures per channel; ``fixed`` are the nominal fixed-controller runs for comparison;
+    ``monte_carlo`` (the summary's record) adds its outcome figure."""
     from .spacecraft import nominal_model, true_model, weights
 
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -49,7 +50,38 @@ def write_figures(out_dir: Path, results, config, fixed=()) -> list[Path]:
                                 true_model(config, r.channel), nominal_model(config, r.channel),
                                 W, final, nominal_theta, initial_theta))
         paths.append(_tracking(out_dir / f"tracking_{r.channel}.png", r, fixed.get(r.channel)))
+    if monte_carlo is not None and monte_carlo["runs"]:
+        paths.append(_monte_carlo(out_dir / "monte_carlo.png", monte_carlo))
     return paths
+
+
+def _monte_carlo(path, mc):
+    """Per draw: the final controller's weighted peaks against the mode frequency, and the
+    distribution of the last-switch times."""
+    runs = mc["runs"]
+    f = np.array([r["mode_frequency_hz"] for r in runs])
+    peak = np.array([max(r["final_W1_T_er"], r["final_W2_T_ur"]) for r in runs])
+    meets = np.array([r["final_meets_spec"] for r in runs])
+    stable = np.array([r["final_stable"] for r in runs])
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    ax = axes[0]
+    ax.semilogy(f[meets], peak[meets], "go", label="final meets the specification")
+    ax.semilogy(f[~meets & stable], peak[~meets & stable], "rs", label="fails (stable)")
+    ax.semilogy(f[~stable], peak[~stable], "kx", label="fails (unstable)")
+    ax.axhline(1.0, color="0.4", linewidth=0.8)
+    ax.set_xlabel("true mode frequency (Hz)")
+    ax.set_ylabel("max(|W₁T_er|, |W₂T_ur|), final θ̂")
+    ax.set_title(f"{len(runs)} draws: {np.count_nonzero(meets)} meet, "
+                 f"{np.count_nonzero(~stable)} unstable")
+    ax.legend(fontsize=8)
+    last = [r["last_switch_s"] for r in runs if r["last_switch_s"] is not None]
+    axes[1].hist(last, bins=min(10, max(len(last), 1)), color="tab:blue")
+    axes[1].set_xlabel("time of the last switch (s)")
+    axes[1].set_ylabel("draws")
+    axes[1].set_title(f"last switch; {len(runs) - len(last)} draws without a switch")
+    for ax in axes:
+        ax.grid(alpha=0.3)
+    return save(fig, path)
 
 
 def _switching(path, r):
