@@ -168,8 +168,9 @@ def _halton(k: int, n: int) -> np.ndarray:
 
 
 WIDE = 1e3
-"""A box side is *wide* when it spans more than this many times its lower magnitude: starts
-are then also spread geometrically along it (mixed scales, θ₁ ∈ [5e-6, 1e4])."""
+"""A box side [lo, hi] (scaled, lo ≥ 0) is *wide* when hi > WIDE · max(lo, FLOOR · hi), so every
+side starting at 0 is: starts are then also spread geometrically along it (mixed scales,
+θ₁ ∈ [5e-6, 1e4])."""
 FLOOR = 1e-9
 """A wide side with lower bound ≤ 0 is spread geometrically from this fraction of its upper
 bound."""
