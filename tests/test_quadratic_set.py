@@ -269,20 +269,23 @@ def test_mixed_scale_nonconvex_event_found_from_a_far_start():
 def test_starts_are_spread_geometrically_along_wide_box_sides():
     from unfalsified_opt.select.quadratic import MAX_STARTS, _Geometry, _halton, _starts
 
+    def starts_of(S, previous=None):  # θ units; nonconvex as deepest_point classifies it
+        return np.array(_starts(_Geometry(S), previous, "nonconvex" in S.kinds())) * S.scale
+
     wide = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=[1.0, 10.0])
     wide.add_quadratic(*outside_disc([0, 0], 1.0))
-    starts = np.array(_starts(_Geometry(wide), None)) * wide.scale
+    starts = starts_of(wide)
     assert np.all((starts >= wide.lower) & (starts <= wide.upper))
     small = starts[np.all(starts < 1.0, axis=1)]  # a decade-scale region in both coordinates
     assert len(small) >= 2 and np.all(small > 0)
     narrow = QuadraticSet.box([1.0, 1.0], [2.0, 3.0])
     narrow.add_quadratic(*outside_disc([0, 0], 1.0))
-    starts = np.array(_starts(_Geometry(narrow), [1.5, 2.0])) * narrow.scale
     halton = [[1.0, 1.0] + np.array([1.0, 2.0]) * _halton(k, 2) for k in range(1, MAX_STARTS)]
-    np.testing.assert_allclose(starts, [[1.5, 2.0], [1.5, 2.0], *halton])  # all linear
+    np.testing.assert_allclose(starts_of(narrow, [1.5, 2.0]),
+                               [[1.5, 2.0], [1.5, 2.0], *halton])  # all linear
     convex = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4])
     convex.add_quadratic(*disc([1, 1], 1.0))
-    assert len(_starts(_Geometry(convex), None)) == 1  # one pass is globally optimal
+    assert len(starts_of(convex)) == 1  # one pass is globally optimal
 
 
 def test_empty_nonconvex_pair_is_proven_infeasible():

@@ -179,10 +179,10 @@ bound."""
 def _geometric_sides(lo, hi):
     """(wide?, geometric lower end) per coordinate of the scaled box."""
     floor = np.maximum(lo, FLOOR * hi)
-    return (hi > 0) & (hi > WIDE * np.maximum(lo, FLOOR * hi)) & (lo >= 0), floor
+    return (lo >= 0) & (hi > WIDE * floor), floor
 
 
-def _starts(geo: _Geometry, previous) -> list[np.ndarray]:
+def _starts(geo: _Geometry, previous, nonconvex: bool) -> list[np.ndarray]:
     """Start points of the convex–concave procedure: the previous point, the box centre and,
     for nonconvex rows, spread points. On wide sides half the spread points, and one more
     centre, are geometric, so that a feasible region a few decades below the upper bound is
@@ -192,7 +192,7 @@ def _starts(geo: _Geometry, previous) -> list[np.ndarray]:
         starts.append(geo.interior(np.asarray(previous, dtype=float) / geo.d))
     centre = 0.5 * (geo.lo + geo.hi)
     starts.append(centre)
-    if not bool(np.any(geo.kind == 3)):
+    if not nonconvex:
         return starts
     wide, floor = _geometric_sides(geo.lo, geo.hi)
     if np.any(wide):
@@ -218,8 +218,8 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
         return Solution(Status.OPTIMAL, centre * geo.d, float("inf"), "slack", "none",
                         certified=True, max_violation=0.0,
                         total_time=time.perf_counter() - started)
-    starts = _starts(geo, previous)
     nonconvex = bool(np.any(geo.kind == 3))
+    starts = _starts(geo, previous, nonconvex)
     stats = _Stats()
     best = None
     for k, x0 in enumerate(starts):
