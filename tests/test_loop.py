@@ -67,11 +67,9 @@ def test_pending_controller_is_checked_against_data_arriving_during_the_delay():
 
 
 @dataclass(frozen=True)
-class NoPointRule:
+class NoPointRule(CountingRule):
     """A search that finds no point and proves nothing (a nonconvex set searched locally)."""
 
-    calls: list = field(default_factory=list)
-    solver: str | None = None
     name: str = "no_point"
 
     def select(self, S, previous, hint):

@@ -195,10 +195,10 @@ def test_safety_grid_counts_exactly_the_good_controllers_the_set_excludes():
         safety_grid(config, "azimuth", S, 4, 4, lower=[0.0, 1.0], upper=[1.0, 10.0])
 
 
-def test_run_writes_the_tracking_comparison_on_the_window_after_the_last_switch(tmp_path):
+def test_run_writes_the_tracking_comparison_safety_and_every_documented_figure(tmp_path):
     config = apply_overrides(load_config("spacecraft"),
-                             ["simulation.duration=120", "monte_carlo.draws=0"])
-    summary = run(config, tmp_path, plot=False, quiet=True)
+                             ["simulation.duration=120", "monte_carlo.draws=2"])
+    summary = run(config, tmp_path, quiet=True)
     data = np.load(tmp_path / "trajectory.npz", allow_pickle=False)
     for channel, m in summary["channels"].items():
         window = m["tracking_after_last_switch"]
@@ -208,12 +208,6 @@ def test_run_writes_the_tracking_comparison_on_the_window_after_the_last_switch(
         assert window["nominal_fixed_rms_rad"] > 0
         assert m["safety_zoom"]["truly_meeting_but_falsified"] == 0
         assert m["safety_zoom"]["truly_meeting"] > m["safety"]["truly_meeting"]
-
-
-def test_run_writes_every_documented_figure(tmp_path):
-    config = apply_overrides(load_config("spacecraft"),
-                             ["simulation.duration=120", "monte_carlo.draws=2"])
-    summary = run(config, tmp_path, quiet=True)
     assert summary["monte_carlo"]["draws"] == 2
     names = [f"{kind}_{channel}" for channel in ("azimuth", "elevation")
              for kind in ("switching", "region", "frequency", "tracking")] + ["monte_carlo"]
