@@ -7,11 +7,27 @@ import numpy as np
 from .errors import InvalidInputError
 
 
-def finite_vector(value, name: str, length: int | None = None) -> np.ndarray:
+def real_array(value, name: str) -> np.ndarray:
+    """``value`` as a float array; complex or non-numeric input is refused (NumPy
+    would silently drop an imaginary part)."""
     try:
-        arr = np.asarray(value, dtype=float)
+        raw = np.asarray(value)
     except (TypeError, ValueError) as exc:
         raise InvalidInputError(f"{name} must be numeric: {exc}") from exc
+    if raw.dtype.kind == "c":
+        raise InvalidInputError(f"{name} must be real, got a complex array")
+    if raw.dtype.kind not in "biuf":
+        if raw.dtype.kind == "O" and any(isinstance(v, complex) for v in raw.ravel().tolist()):
+            raise InvalidInputError(f"{name} must be real, got complex entries")
+        try:
+            return raw.astype(float)
+        except (TypeError, ValueError) as exc:
+            raise InvalidInputError(f"{name} must be numeric: {exc}") from exc
+    return raw.astype(float, copy=False)
+
+
+def finite_vector(value, name: str, length: int | None = None) -> np.ndarray:
+    arr = real_array(value, name)
     if arr.ndim == 0:
         arr = arr.reshape(1)
     if arr.ndim != 1:
@@ -25,10 +41,7 @@ def finite_vector(value, name: str, length: int | None = None) -> np.ndarray:
 
 
 def finite_matrix(value, name: str, n_columns: int) -> np.ndarray:
-    try:
-        arr = np.asarray(value, dtype=float)
-    except (TypeError, ValueError) as exc:
-        raise InvalidInputError(f"{name} must be numeric: {exc}") from exc
+    arr = real_array(value, name)
     if arr.ndim == 1:
         arr = arr.reshape(1, -1)
     if arr.ndim != 2 or arr.shape[1] != n_columns:
@@ -79,3 +92,33 @@ def integer_tags(tag, m: int) -> np.ndarray:
     if (arr != np.round(arr)).any():
         raise InvalidInputError("tag must hold integers")
     return arr.astype(np.int64)
+
+
+def tolerance(value, name: str = "tol") -> float:
+    """A finite, non-negative real number (a tolerance, a margin)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidInputError(f"{name} must be a non-negative number, got {value!r}")
+    value = float(value)
+    if not (np.isfinite(value) and value >= 0):
+        raise InvalidInputError(f"{name} must be finite and non-negative, got {value!r}")
+    return value
+
+
+def time_value(value, name: str = "t") -> float:
+    """A real time (±inf allowed, NaN refused)."""
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
+        raise InvalidInputError(f"{name} must be a number, got {value!r}")
+    value = float(value)
+    if np.isnan(value):
+        raise InvalidInputError(f"{name} must be a time, got NaN (±inf are allowed)")
+    return value
+
+
+def row_index(value, m: int, name: str = "row") -> int:
+    """An integer in 0..m−1 (NumPy integers accepted; floats and booleans refused)."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer):
+        raise InvalidInputError(f"{name} must be an integer, got {value!r}")
+    value = int(value)
+    if not 0 <= value < m:
+        raise InvalidInputError(f"{name} {value} out of range 0..{m - 1}")
+    return value

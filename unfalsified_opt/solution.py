@@ -17,6 +17,9 @@ class Status(StrEnum):
     UNBOUNDED = "unbounded"
     ITERATION_LIMIT = "iteration_limit"
     SOLVER_ERROR = "solver_error"
+    UNDECIDED = "undecided"
+    """A set query found no certified point and could not prove the set empty either: an open
+    question, never to be read as "empty". Only set queries return it, never a backend."""
 
     @property
     def has_solution(self) -> bool:
@@ -27,9 +30,11 @@ class Status(StrEnum):
 class Solution:
     """Result of a set query or selection rule.
 
-    ``theta`` is never handed out uncertified: ``certified`` is True only when ``theta`` was
-    checked against every stored row and the box, and ``max_violation`` (normalised distance,
-    θ units) is what that check measured. ``figure`` is the figure of merit named by
+    ``theta`` is never handed out uncertified: ``certified`` is True only when ``theta`` itself
+    was checked against every stored row and the box, and ``max_violation`` is the proven upper
+    bound that check gave (the computed violation plus its floating-point rounding bound; see
+    docs/engine.md, "Tolerance model"). ``status == "infeasible"`` is returned only with a proof
+    of emptiness; without one the status is ``undecided``. ``figure`` is the figure of merit named by
     ``figure_name`` (Chebyshev radius, least level, projection distance, ...), recomputed from
     all rows at the returned point wherever that is possible, not copied from the solver.
     """
