@@ -1,7 +1,7 @@
 """Set representations, one module each."""
 
-from .halfspace import DEFAULT_TOL, BoundingBox, HalfspaceSet, Rows, Violation
+from .halfspace import DEFAULT_TOL, BoundingBox, Certificate, HalfspaceSet, Rows, Violation
 from .quadratic import QuadraticRows, QuadraticSet, QuadraticViolation
 
-__all__ = ["DEFAULT_TOL", "BoundingBox", "HalfspaceSet", "QuadraticRows", "QuadraticSet",
+__all__ = ["DEFAULT_TOL", "BoundingBox", "Certificate", "HalfspaceSet", "QuadraticRows", "QuadraticSet",
            "QuadraticViolation", "Rows", "Violation"]

@@ -36,7 +36,9 @@ from ..solution import Solution
 from ._box import BoxPrior
 
 DEFAULT_TOL = 1e-8
-"""Membership tolerance: a row may be exceeded by this distance (θ units) and still hold."""
+"""Membership tolerance, relative: a row may be exceeded by ``tol · length_scale`` (θ units)."""
+
+_EPS = float(np.finfo(float).eps)
 
 _FORMAT = "unfalsified_opt.HalfspaceSet"
 _FORMAT_VERSION = 1
@@ -57,6 +59,20 @@ class Violation:
     amount: float
     distance: float
     coordinate: int = -1
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The check of one point against every stored row and the box (``HalfspaceSet.certify``).
+
+    ``max_violation`` is a proven upper bound (θ units, ≥ 0) on the exact violation of every row as
+    the user gave it (divided by its norm) and of the box: the computed violation plus its rounding
+    bound. NaN when the point or a row holds NaN. ``slack`` is the computed ĥ − Ĝθ at the point.
+    """
+
+    certified: bool
+    max_violation: float
+    slack: np.ndarray
 
 
 @dataclass(frozen=True)
@@ -309,6 +325,49 @@ class HalfspaceSet(BoxPrior):
     def box_violation(self, theta) -> float:
         theta = np.asarray(theta, dtype=float)
         return float(max(np.max(self._lower - theta), np.max(theta - self._upper)))
+
+    @property
+    def length_scale(self) -> float:
+        """L: the largest half-width of the prior box (for a zero-width box its largest |bound|,
+        or 1). Tolerances are relative to it: ``tol`` means a distance of ``tol · L``."""
+        half = 0.5 * float(np.max(self._upper - self._lower))
+        if half > 0:
+            return half
+        size = float(max(np.max(np.abs(self._lower)), np.max(np.abs(self._upper))))
+        return size if size > 0 else 1.0
+
+    def rounding_bound(self, theta) -> np.ndarray:
+        """rᵢ(θ) = 4(n+2)·eps·(√n·‖θ‖∞ + |ĉᵢ| + level·ŵᵢ) for every stored row.
+
+        It bounds |computed − exact| for the violation ĝᵢᵀθ − ĥᵢ of the row as the user gave it
+        (divided by its norm): the dot product and subtraction in floating point (≤ (n+1)·eps
+        relative to |ĝᵢ|ᵀ|θ| + |ĥᵢ|, and |ĝᵢ|ᵀ|θ| ≤ √n‖θ‖∞ for a unit row) plus the rounding of
+        the normalisation itself (a few eps relative per stored entry). O(m), no matrix product.
+        """
+        m = self._m
+        theta_size = float(np.sqrt(self._n) * np.max(np.abs(np.asarray(theta, dtype=float))))
+        factor = 4.0 * (self._n + 2) * _EPS
+        return factor * (theta_size + np.abs(self._c[:m]) + self._level * np.abs(self._w[:m]))
+
+    def certify(self, theta, tol: float = DEFAULT_TOL) -> Certificate:
+        """Check θ itself against every stored row and the box, with a rounding bound.
+
+        ``certified`` is True only if every row and every box side holds within ``tol · L``
+        *exactly*: the computed violation plus its rounding bound (``rounding_bound``) is at most
+        that. A NaN anywhere (in θ or in a row) gives ``certified=False`` and NaN. O(mn).
+        """
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self._n,):
+            raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
+        rows = self._arrays()
+        slack = rows.h - rows.G @ theta
+        row_bound = np.max(self.rounding_bound(theta) - slack, initial=-np.inf)
+        box_round = _EPS * np.abs(theta)
+        box_bound = max(np.max(self._lower - theta + box_round),
+                        np.max(theta - self._upper + box_round))
+        worst = np.max([row_bound, box_bound, 0.0])  # np.max propagates NaN; Python max skips it
+        certified = bool(worst <= tol * self.length_scale)
+        return Certificate(certified, float(worst), slack)
 
     def contains(self, theta, tol: float = DEFAULT_TOL) -> bool:
         """Whether θ satisfies the box and every stored row within distance ``tol``."""
