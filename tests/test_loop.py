@@ -7,7 +7,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import pytest
 
-from unfalsified_opt import EmptySetError, HalfspaceSet, InvalidInputError
+from unfalsified_opt import EmptySetError, HalfspaceSet, InvalidInputError, QuadraticSet
 from unfalsified_opt.loop import EVENT_FIELDS, Supervisor, SupervisorConfig
 from unfalsified_opt.select.rules import ChebyshevRule
 from unfalsified_opt.solution import Solution, Status
@@ -193,3 +193,104 @@ def test_reset_policy_keeps_the_latest_half_space_sample_too():
     assert [e.kind for e in sup.events] == ["empty", "reset"]
     assert sup.set.n_constraints == 1
     assert sup.candidate[0] >= 3.0
+
+
+# ---------------------------------------------------------------- issue 9, item 8: loop state
+@pytest.mark.parametrize("policy", ["relax", "window"])
+def test_level_policies_are_refused_for_a_quadratic_set_when_the_supervisor_is_built(policy):
+    """A QuadraticSet has no specification level: relax and window used to fail at the first
+    empty set with an AttributeError, deep inside a run."""
+    Q = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
+    with pytest.raises(InvalidInputError, match=r"QuadraticSet.*'reset', 'keep', 'raise'"):
+        Supervisor(Q, [0.0, 0.0], SupervisorConfig(empty_policy=policy))
+
+
+@pytest.mark.parametrize("policy", ["reset", "keep", "raise"])
+def test_policies_without_a_level_are_accepted_for_a_quadratic_set(policy):
+    Q = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
+    Supervisor(Q, [0.0, 0.0], SupervisorConfig(empty_policy=policy))
+
+
+@dataclass(frozen=True)
+class FailsFirstRule(CountingRule):
+    """Undecided for the first ``failures`` calls (no point, no proof), then Chebyshev."""
+
+    failures: int = 1
+    name: str = "fails_first"
+
+    def select(self, S, previous, hint):
+        if len(self.calls) < self.failures:
+            self.calls.append(S.n_constraints)
+            return Solution(Status.UNDECIDED, None, float("nan"), "radius", "test",
+                            message="no point found; emptiness not proven")
+        return super().select(S, previous, hint)
+
+
+@pytest.mark.parametrize("growth, expected_calls", [(2.0, [2, 4]), (4.0, [2, 8])])
+def test_a_falsified_controller_is_replaced_even_if_later_rows_do_not_violate_it(
+        growth, expected_calls):
+    """θ = 5 is falsified by |θ| ≤ 1 and the search fails; the 400 later samples
+    |θ| ≤ 6 admit θ = 5. It must still be replaced, once the rows have grown by
+    ``retry_growth``, and the retry reports the datum that falsified it."""
+    rule = FailsFirstRule()
+    sup = Supervisor(line_set(), [5.0], SupervisorConfig(rule=rule, retry_growth=growth))
+    assert sup.observe_slabs(0.0, [[1.0]], [0.0], 1.0)
+    for k in range(1, 401):
+        sup.observe_slabs(0.001 * k, [[1.0]], [0.0], 6.0)
+    assert rule.calls == expected_calls
+    failed, replaced = sup.events
+    assert (failed.kind, replaced.kind) == ("selection_failed", "falsified")
+    assert replaced.violation == pytest.approx(4.0) and replaced.n_constraints == expected_calls[1]
+    assert -1.0 <= sup.candidate[0] <= 1.0
+    assert sup.set.contains(sup.candidate)
+    assert not sup.observe_slabs(0.5, [[1.0]], [0.0], 6.0)  # replaced: nothing left to retry
+
+
+@dataclass(frozen=True)
+class AlwaysUndecidedRule(CountingRule):
+    name: str = "undecided"
+
+    def select(self, S, previous, hint):
+        self.calls.append(S.n_constraints)
+        return Solution(Status.UNDECIDED, None, float("nan"), "radius", "test")
+
+
+def test_an_undecided_selection_is_a_failed_selection_never_an_empty_set():
+    """empty_policy='raise' would raise if 'undecided' were read as empty. The falsified
+    controller stays, and the search is retried as the rows double, not at every sample."""
+    rule = AlwaysUndecidedRule()
+    sup = Supervisor(line_set(), [5.0], SupervisorConfig(rule=rule, empty_policy="raise"))
+    assert sup.observe_slabs(0.0, [[1.0]], [0.0], 1.0)
+    for k in range(1, 401):
+        assert sup.observe_slabs(0.001 * k, [[1.0]], [0.0], 6.0)  # still falsified
+    assert rule.calls == [2, 4, 8, 16, 32, 64, 128, 256, 512]
+    assert {e.kind for e in sup.events} == {"selection_failed"}
+    assert all(e.status == "undecided" for e in sup.events)
+    assert sup.active_theta(1.0).tolist() == [5.0]
+
+
+@dataclass(frozen=True)
+class EmptyAtNominalRule(CountingRule):
+    """Claims the set empty at the nominal level; finds nothing (undecided) once relaxed."""
+
+    name: str = "empty_at_nominal"
+
+    def select(self, S, previous, hint):
+        self.calls.append(S.level)
+        status = Status.INFEASIBLE if S.level == 1.0 else Status.UNDECIDED
+        return Solution(status, None, float("nan"), "radius", "test")
+
+
+@pytest.mark.parametrize("policy", ["relax", "window"])
+def test_a_failed_selection_at_the_relaxed_level_restores_the_previous_level(policy):
+    """The level was raised before the selection; when the selection then failed, the set
+    stayed relaxed while suspended, with nothing scheduled to restore it."""
+    rule = EmptyAtNominalRule()
+    sup = Supervisor(line_set(), [0.0], SupervisorConfig(rule=rule, empty_policy=policy,
+                                                        window=0.5, relax_margin=0.0))
+    sup.observe_slabs(0.0, [[1.0], [1.0]], [0.0, 4.0], 1.0)  # least level 2
+    assert max(rule.calls) == pytest.approx(2.0, rel=1e-6)  # the relaxed selection was tried
+    assert [e.kind for e in sup.events][0] == "empty"
+    assert sup.events[-1].kind == "keep"
+    assert sup.set.level == 1.0 and sup.events[-1].level == 1.0
+    assert not sup.set.contains([1.0])  # |θ − 4| ≤ 1 holds at level 1 again

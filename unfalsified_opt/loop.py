@@ -18,10 +18,19 @@ the loop after the computation delay. An empty set is a result, handled by a log
 - ``keep``: keep the last controller and suspend falsification until the next data reset;
 - ``raise``: raise :class:`EmptySetError`.
 
-A selection that finds no point and cannot prove the set empty (a nonconvex set searched
-locally) is logged as ``selection_failed`` and the controller stays. The next attempt waits
-until the set holds ``retry_growth`` times as many rows: with more rows the set only shrinks, so
-retrying at every sample would repeat the same failing search at every sample.
+``relax`` and ``window`` need a set with a specification level (``least_level`` and
+``set_level``: a HalfspaceSet); for a QuadraticSet the supervisor refuses them when it is
+built. If the selection at the relaxed level finds no certified point, the level the set had
+before the policy acted is restored, so a suspended set is never left relaxed with nothing
+scheduled to restore it.
+
+A selection that finds no certified point and does not prove the set empty (status
+``undecided``, a solver failure, a nonconvex set searched locally) is logged as
+``selection_failed``; it is never read as "empty". The falsified controller stays in the loop
+only until a selection succeeds: the supervisor retries at a later sample even when no new row
+violates that controller, because the rows that already falsified it are still there. The next
+attempt waits until the set holds ``retry_growth`` times as many rows: with more rows the set
+only shrinks, so retrying at every sample would repeat the same failing search at every sample.
 """
 
 from __future__ import annotations
@@ -36,6 +45,12 @@ from .sets.halfspace import HalfspaceSet
 from .solution import Solution, Status
 
 EMPTY_POLICIES = ("reset", "relax", "window", "keep", "raise")
+LEVEL_POLICIES = ("relax", "window")
+"""The policies that change the specification level (a set with least_level / set_level)."""
+
+
+def _has_level(unfalsified_set) -> bool:
+    return hasattr(unfalsified_set, "least_level") and hasattr(unfalsified_set, "set_level")
 
 EVENT_FIELDS = ("t", "kind", "n_constraints", "figure", "solver", "status", "solve_time_s",
                 "n_solves", "level", "violation", "tag")
@@ -99,6 +114,11 @@ class Supervisor:
     """Holds the unfalsified set, the controller in the loop and the one waiting to enter it."""
 
     def __init__(self, unfalsified_set: HalfspaceSet, theta0, config: SupervisorConfig):
+        if config.empty_policy in LEVEL_POLICIES and not _has_level(unfalsified_set):
+            supported = tuple(p for p in EMPTY_POLICIES if p not in LEVEL_POLICIES)
+            raise InvalidInputError(
+                f"empty_policy {config.empty_policy!r} relaxes the specification level, which a "
+                f"{type(unfalsified_set).__name__} does not have; choose one of {supported}")
         self.set = unfalsified_set
         self.config = config
         self._active = np.array(theta0, dtype=float)
@@ -112,6 +132,9 @@ class Supervisor:
         self._last_sample = None
         self._relaxed_at: float | None = None
         self._retry_at = 0  # after a failed selection: the row count of the next attempt
+        # (amount, tag) of the datum that falsified the candidate while no selection has
+        # replaced it yet; None when the candidate is not known to be falsified
+        self._unreplaced: tuple[float, int] | None = None
         self.events: list[Event] = []
 
     @property
@@ -152,6 +175,7 @@ class Supervisor:
         self._suspended = False
         self._relaxed_at = None
         self._retry_at = 0
+        self._unreplaced = None  # the rows that falsified it are gone
         self._log(t, "data_reset", figure=float("nan"), theta=self.candidate)
 
     # ------------------------------------------------------------------ internals
@@ -165,19 +189,24 @@ class Supervisor:
         self._relaxed_at = None
         self._hint = None
         self._retry_at = 0
+        self._unreplaced = None  # every remaining row is re-checked from n_prior on
         self._log(t, "retighten", figure=1.0, theta=self.candidate)
         return self.set.n_prior
 
     def _check(self, t: float, start: int) -> bool:
+        """True when the candidate is falsified: by the new rows, or still by earlier rows
+        that a failed selection could not replace it for."""
         if self._suspended:
             return False
         worst, row = self.set.worst_violation(self.candidate, start)
-        if worst <= self.config.falsify_tol:
+        if worst > self.config.falsify_tol:
+            _, tag, norm = self.set.describe_row(row)
+            self._unreplaced = (worst * norm, tag)
+        elif self._unreplaced is None:
             return False
         if self.set.n_constraints < self._retry_at:
             return True  # falsified, but the last search found no point: wait for more rows
-        _, tag, norm = self.set.describe_row(row)
-        self._select(t, "falsified", worst * norm, tag)
+        self._select(t, "falsified", *self._unreplaced)
         return True
 
     def _select(self, t, kind, amount=float("nan"), tag=-1) -> None:
@@ -187,8 +216,9 @@ class Supervisor:
             self._accept(t, kind, sol, amount, tag)
         elif sol.status == Status.INFEASIBLE:
             self._log(t, "empty", sol=sol, violation=amount, tag=tag)
+            self._unreplaced = None  # the empty-set policy decides what happens next
             self._on_empty(t)
-        else:
+        else:  # undecided, a solver failure: not a proof of emptiness
             self._log(t, "selection_failed", sol=sol, violation=amount, tag=tag)
             self._retry_at = int(np.ceil(self.config.retry_growth * self.set.n_constraints))
 
@@ -196,6 +226,7 @@ class Supervisor:
         self._pending = np.array(sol.theta, dtype=float)
         self._pending_at = t + self.config.delay
         self._hint = sol.working_set
+        self._unreplaced = None
         self._log(t, kind, sol=sol, violation=amount, tag=tag, theta=self._pending)
 
     def _on_empty(self, t: float) -> None:
@@ -219,6 +250,7 @@ class Supervisor:
                 self._accept(t, "reset", sol)
                 return
         else:  # relax, or window: forget old data first, then relax if still needed
+            level_before = self.set.level
             if policy == "window":
                 self.set.forget_before(t - self.config.window)
                 self.set.set_level(1.0)
@@ -241,6 +273,10 @@ class Supervisor:
                     if policy == "window":
                         self._relaxed_at = t
                     return
+            # no certified point: a set suspended at a relaxed level, with no restoration
+            # scheduled, would stay relaxed after the data that needed it are gone
+            self.set.set_level(level_before)
+            self._hint = None
         self._suspended = True
         self._log(t, "keep", figure=float("nan"), theta=self.candidate)
 
