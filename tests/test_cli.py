@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import csv
 import json
+import os
 import subprocess
 import sys
 
@@ -29,7 +30,7 @@ def test_list_names_the_robot_arm_and_the_solvers(capsys):
     (["--set", "unfalsified.lambda=fast"], "expected float"),
     (["--set", "nonsense"], "expects key=value"),
     (["--solver", "gurobi-ish"], "unknown solver 'gurobi-ish'; available: daqp, clarabel"),
-    (["--set", "unfalsified.empty_policy=maybe"], "unknown empty_policy 'maybe'"),
+    (["--set", "unfalsified.empty_policy=maybe"], "unfalsified.empty_policy = 'maybe': expected one of"),
     (["--set", "actuator.bandwidths_hz=[-5.0]"], "bandwidths must be positive"),
 ])
 def test_bad_input_exits_non_zero_with_one_line(tmp_path, capsys, args, fragment):
@@ -122,3 +123,102 @@ def test_overrides_keep_types_and_reject_unknown_keys():
         apply_overrides(config, ["plant.mass=1"])
     with pytest.raises(InvalidInputError):
         apply_overrides(config, ["simulation.duration=[1, 2]"])
+
+
+# ------------------------------------------------- issue 9, item 12: one-line errors, exit 2
+BAD_VALUES = {
+    "robot-arm": [
+        ("simulation.dt=0", "simulation.dt = 0.0: expected a finite number > 0"),
+        ("simulation.dt=nan", "simulation.dt = nan"),
+        ("simulation.dt=-0.001", "simulation.dt = -0.001"),
+        ("simulation.duration=nan", "simulation.duration = nan: expected a finite number > 0"),
+        ("simulation.duration=inf", "simulation.duration = inf"),
+        ("simulation.duration=-1", "simulation.duration = -1.0"),
+        ("simulation.duration=0", "simulation.duration = 0.0"),
+        ("simulation.duration=0.0001", "simulation.duration = 0.0001 is shorter than one sample"),
+        ("simulation.rk4_substeps=0", "simulation.rk4_substeps = 0: expected an integer ≥ 1"),
+        ("plant.q0=[0.4]", "plant.q0 = [0.4]: expected a list of 2 values"),
+        ("plant.qdot0=[0.0, 0.0, 0.0]", "plant.qdot0 = [0.0, 0.0, 0.0]"),
+        ("plant.payload_period=0", "plant.payload_period = 0.0"),
+        ("unfalsified.theta0=[0.5, 0.5]", "unfalsified.theta0 = [0.5, 0.5]: expected a list of 4"),
+        ("unfalsified.d_bar=[2.0, nan]", "unfalsified.d_bar = [2.0, nan]"),
+        ("unfalsified.reset_period=0.0001", "unfalsified.reset_period = 0.0001 is shorter"),
+        ("slotine_li.gamma=[0.1]", "slotine_li.gamma = [0.1]"),
+        ("run.controllers=[]", "run.controllers = []"),
+    ],
+    "spacecraft": [
+        ("simulation.dt=0", "simulation.dt = 0.0: expected a finite number > 0"),
+        ("simulation.duration=nan", "simulation.duration = nan: expected a finite number > 0"),
+        ("simulation.duration=inf", "simulation.duration = inf"),
+        ("simulation.duration=-5", "simulation.duration = -5.0"),
+        ("simulation.duration=0", "simulation.duration = 0.0"),
+        ("simulation.duration=0.01", "simulation.duration = 0.01 is shorter than one sample"),
+        ("unfalsified.initial_theta=[0.4]", "unfalsified.initial_theta = [0.4]: expected a list"),
+        ("unfalsified.theta_scale=[1.0, 0.0]", "unfalsified.theta_scale = [1.0, 0.0]"),
+        ("reference.amplitude=[0.05]", "reference.amplitude = [0.05]"),
+        ("reference.slew_times=[]", "reference.slew_times = []"),
+        ("unfalsified.check_every=0", "unfalsified.check_every = 0: expected an integer ≥ 1"),
+        ("unfalsified.empty_policy=relax", "expected one of 'keep', 'reset', 'raise'"),
+        ("plant.modal_fraction=1.0", "plant.modal_fraction = 1.0"),
+        ("monte_carlo.draws=-1", "monte_carlo.draws = -1"),
+    ],
+}
+
+
+def one_line_error(capsys, argv):
+    code = main(argv)
+    err = capsys.readouterr().err
+    assert code == 2, err
+    assert err.startswith("unfalsified-opt: error: ") and len(err.strip().splitlines()) == 1
+    return err
+
+
+@pytest.mark.parametrize("scenario, override, fragment",
+                         [(name, o, f) for name, cases in BAD_VALUES.items() for o, f in cases])
+def test_values_the_simulation_cannot_run_are_one_line_errors(tmp_path, capsys, scenario,
+                                                               override, fragment):
+    """Refused at configuration entry, before any output is written (they used to end in a
+    ZeroDivisionError, a broadcast ValueError, or a silent NaN run)."""
+    out = tmp_path / "out"
+    err = one_line_error(capsys, ["run", scenario, "--out", str(out), "--quiet", "--no-plot",
+                                  "--set", override])
+    assert fragment in err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("scenario", ["robot-arm", "spacecraft"])
+def test_out_pointing_at_a_file_or_below_one_is_a_one_line_error(tmp_path, capsys, scenario):
+    afile = tmp_path / "results.txt"
+    afile.write_text("not a folder", encoding="utf-8")
+    args = ["--quiet", "--no-plot", "--set", "simulation.duration=0.2"]
+    err = one_line_error(capsys, ["run", scenario, "--out", str(afile), *args])
+    assert "exists and is not a folder" in err
+    err = one_line_error(capsys, ["run", scenario, "--out", str(afile / "sub"), *args])
+    assert "cannot write there" in err
+    assert afile.read_text(encoding="utf-8") == "not a folder"
+
+
+@pytest.mark.skipif(not hasattr(os, "geteuid") or os.geteuid() == 0,
+                    reason="permissions do not stop the root user")
+def test_out_in_a_read_only_folder_is_a_one_line_error(tmp_path, capsys):
+    locked = tmp_path / "locked"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        for out in (locked, locked / "sub"):
+            err = one_line_error(capsys, ["run", "robot-arm", "--out", str(out), *SHORT])
+            assert "cannot write there" in err
+    finally:
+        locked.chmod(0o700)
+
+
+def test_a_negative_seed_is_a_one_line_error(tmp_path, capsys):
+    err = one_line_error(capsys, ["run", "spacecraft", "--out", str(tmp_path), "--seed", "-1"])
+    assert "--seed must be a non-negative integer" in err
+
+
+def test_the_packaged_configurations_pass_their_own_checks():
+    from unfalsified_opt.scenarios import check_config
+
+    for name in ("robot-arm", "spacecraft"):
+        check_config(name, load_config(name))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import tempfile
 from pathlib import Path
 
 from .errors import InvalidInputError, UnknownOptionError, UnknownSolverError
@@ -63,16 +64,32 @@ def _list() -> int:
     return 0
 
 
+def _output_folder(out: Path) -> Path:
+    """``out`` as an existing, writable folder (created if need be), or InvalidInputError."""
+    if out.exists() and not out.is_dir():
+        raise InvalidInputError(f"--out {out}: exists and is not a folder")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+        with tempfile.TemporaryFile(dir=out):
+            pass
+    except OSError as exc:
+        raise InvalidInputError(f"--out {out}: cannot write there ({exc.strerror or exc})") from exc
+    return out
+
+
 def _run(args) -> int:
     from .config import apply_overrides, load_config
-    from .scenarios import runner
+    from .scenarios import check_config, runner
     from .solvers import get_backend
 
     if args.solver is not None:
         get_backend(args.solver)  # fail fast on an unknown name
+    if args.seed is not None and args.seed < 0:
+        raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
     config = apply_overrides(load_config(args.scenario), args.overrides)
     scenario_id = config["scenario"]
-    out = args.out if args.out is not None else Path("runs") / scenario_id
+    check_config(scenario_id, config)
+    out = _output_folder(args.out if args.out is not None else Path("runs") / scenario_id)
     runner(scenario_id)(config, out, solver=args.solver, seed=args.seed, plot=not args.no_plot,
                         quiet=args.quiet)
     return 0

@@ -5,7 +5,9 @@ from __future__ import annotations
 import copy
 import difflib
 import importlib.resources
+import math
 import tomllib
+from dataclasses import dataclass
 from pathlib import Path
 
 from .errors import InvalidInputError, UnknownOptionError
@@ -106,3 +108,115 @@ def apply_overrides(config: dict, overrides: list[str]) -> dict:
             node = node[section]
         node[leaf] = _coerce(key, text.strip(), node[leaf])
     return config
+
+
+# ---------------------------------------------------------------------- value checks
+@dataclass(frozen=True)
+class Number:
+    """A real number (a boolean is not one) within bounds; NaN never, ±inf only if allowed."""
+
+    low: float = -math.inf
+    high: float = math.inf
+    low_open: bool = False
+    high_open: bool = False
+    allow_inf: bool = False
+    integer: bool = False
+
+    def accepts(self, value) -> bool:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            return False
+        if self.integer and not isinstance(value, int):
+            return False
+        if math.isnan(value) or (math.isinf(value) and not self.allow_inf):
+            return False
+        above = value > self.low if self.low_open else value >= self.low
+        below = value < self.high if self.high_open else value <= self.high
+        return above and below
+
+    def describe(self) -> str:
+        bounds = []
+        if self.low > -math.inf:
+            bounds.append(f"{'>' if self.low_open else '≥'} {self.low:g}")
+        if self.high < math.inf:
+            bounds.append(f"{'<' if self.high_open else '≤'} {self.high:g}")
+        kind = "an integer" if self.integer else (
+            "a number" if self.allow_inf else "a finite number")
+        text = " ".join([kind, " and ".join(bounds)]).strip()
+        return text + (" (inf allowed)" if self.allow_inf else "")
+
+
+@dataclass(frozen=True)
+class Vector:
+    """A list of ``length`` numbers (any length ≥ ``min_length`` when ``length`` is None)."""
+
+    element: Number = Number()
+    length: int | None = None
+    min_length: int = 1
+
+    def accepts(self, value) -> bool:
+        if not isinstance(value, list):
+            return False
+        wrong_size = (len(value) != self.length if self.length is not None
+                      else len(value) < self.min_length)
+        if wrong_size:
+            return False
+        return all(self.element.accepts(v) for v in value)
+
+    def describe(self) -> str:
+        size = (f"{self.length}" if self.length is not None
+                else f"at least {self.min_length}")
+        return f"a list of {size} values, each {self.element.describe()}"
+
+
+@dataclass(frozen=True)
+class Choice:
+    options: tuple
+
+    def accepts(self, value) -> bool:
+        return isinstance(value, str) and value in self.options
+
+    def describe(self) -> str:
+        return "one of " + ", ".join(repr(o) for o in self.options)
+
+
+@dataclass(frozen=True)
+class Subset:
+    """A non-empty list of distinct names taken from ``options``."""
+
+    options: tuple
+
+    def accepts(self, value) -> bool:
+        return (isinstance(value, list) and len(value) > 0 and len(set(map(str, value)))
+                == len(value) and all(isinstance(v, str) and v in self.options for v in value))
+
+    def describe(self) -> str:
+        return "a non-empty list of distinct names from " + ", ".join(
+            repr(o) for o in self.options)
+
+
+POSITIVE = Number(low=0.0, low_open=True)
+NON_NEGATIVE = Number(low=0.0)
+FINITE = Number()
+COUNT = Number(low=1, integer=True)
+
+
+def check_values(config: dict, schema: dict) -> None:
+    """Raise InvalidInputError naming the first key of ``schema`` (dotted, ``section.key``)
+    whose value in ``config`` is missing or outside its check: a zero step, a NaN duration or
+    a vector of the wrong length must be refused here, not fail inside the simulation."""
+    for key, check in schema.items():
+        node = config
+        for part in key.split("."):
+            if not isinstance(node, dict) or part not in node:
+                raise InvalidInputError(f"the configuration has no {key}")
+            node = node[part]
+        if not check.accepts(node):
+            raise InvalidInputError(f"{key} = {_show(node)}: expected {check.describe()}")
+
+
+def _show(value) -> str:
+    if isinstance(value, float) and not math.isfinite(value):
+        return str(value)
+    if isinstance(value, list):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    return repr(value)

@@ -16,3 +16,10 @@ def runner(scenario_id: str):
         raise InvalidInputError(f"no runner for scenario {scenario_id!r}; "
                                 f"implemented: {', '.join(sorted(RUNNERS))}")
     return importlib.import_module(RUNNERS[scenario_id]).run
+
+
+def check_config(scenario_id: str, config: dict) -> None:
+    """The scenario's own checks of every value (InvalidInputError naming the key), so that a
+    zero step or a vector of the wrong length is refused before any output is written."""
+    runner(scenario_id)  # an unknown scenario id is refused first
+    importlib.import_module(RUNNERS[scenario_id]).check_config(config)

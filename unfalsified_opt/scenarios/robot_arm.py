@@ -20,6 +20,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import (
+    COUNT,
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Choice,
+    Number,
+    Subset,
+    Vector,
+    check_values,
+)
 from ..controllers.computed_torque import computed_torque
 from ..controllers.slotine_li import SlotineLiGains, slotine_li_step
 from ..errors import InvalidInputError
@@ -30,6 +41,57 @@ from ..sets.halfspace import HalfspaceSet
 from ..sim import rk4_step
 
 CONTROLLERS = ("unfalsified", "slotine_li")
+
+
+_JOINTS = Vector(FINITE, 2)
+_MASS = POSITIVE
+
+SCHEMA = {
+    "simulation.duration": POSITIVE,
+    "simulation.dt": POSITIVE,
+    "simulation.rk4_substeps": COUNT,
+    "simulation.divergence_error": Number(low=0.0, low_open=True, allow_inf=True),
+    "plant.m1": _MASS, "plant.l1": POSITIVE, "plant.I1": NON_NEGATIVE,
+    "plant.lc1": FINITE, "plant.lce": FINITE, "plant.delta_e_deg": FINITE,
+    "plant.light_me": _MASS, "plant.light_Ie": NON_NEGATIVE,
+    "plant.heavy_me": _MASS, "plant.heavy_Ie": NON_NEGATIVE,
+    "plant.payload_period": POSITIVE,
+    "plant.q0": _JOINTS, "plant.qdot0": _JOINTS,
+    "plant.disturbance_amplitude": _JOINTS, "plant.disturbance_frequency_hz": _JOINTS,
+    "trajectory.amplitude_deg": _JOINTS, "trajectory.frequency_hz": NON_NEGATIVE,
+    # signs are checked by cases_from_config, whose message names the bandwidths
+    "actuator.bandwidths_hz": Vector(Number(allow_inf=True)),
+    "unfalsified.lambda": POSITIVE,
+    "unfalsified.theta0": Vector(FINITE, 4),
+    "unfalsified.box_half_width": POSITIVE,
+    "unfalsified.d_bar": Vector(NON_NEGATIVE, 2),
+    "unfalsified.delay": NON_NEGATIVE,
+    "unfalsified.reset_period": POSITIVE,
+    "unfalsified.selection": Choice(("chebyshev", "deep_projection", "projection")),
+    "unfalsified.depth_fraction": Number(low=0.0, high=1.0),
+    "unfalsified.empty_policy": Choice(("relax", "window", "reset", "keep", "raise")),
+    "unfalsified.window": POSITIVE,
+    "unfalsified.relax_margin": NON_NEGATIVE,
+    "unfalsified.relax_selection": Choice(("rule", "least_level")),
+    "unfalsified.prior": Choice(("none", "inertia")),
+    "slotine_li.kd": POSITIVE, "slotine_li.lambda": POSITIVE,
+    "slotine_li.gamma": Vector(POSITIVE, 4), "slotine_li.theta0": Vector(FINITE, 4),
+    "run.controllers": Subset(("unfalsified", "slotine_li")),
+}
+"""Every value of scenarios/robot-arm.toml and what it must be (checked before a run)."""
+
+
+def check_config(config: dict) -> None:
+    """Refuse a configuration the simulation cannot run (InvalidInputError naming the key)."""
+    check_values(config, SCHEMA)
+    dt = config["simulation"]["dt"]
+    for key, value in (("simulation.duration", config["simulation"]["duration"]),
+                       ("plant.payload_period", config["plant"]["payload_period"]),
+                       ("unfalsified.reset_period", config["unfalsified"]["reset_period"])):
+        if round(value / dt) < 1:
+            raise InvalidInputError(f"{key} = {value:g} is shorter than one sample "
+                                    f"(simulation.dt = {dt:g})")
+    cases_from_config(config)
 
 
 @dataclass(frozen=True)
@@ -101,13 +163,12 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
     """Run one controller × actuator case. ``progress(k)`` is called every 100 samples;
     ``wrap_rule(rule)`` may wrap the configured selection rule (e.g. to record events)."""
     started = time.perf_counter()
+    check_config(config)
     sim, plant, traj = config["simulation"], config["plant"], config["trajectory"]
     dt = float(sim["dt"])
     n_steps = int(round(float(sim["duration"]) / dt))
     substeps = int(sim["rk4_substeps"])
     period_steps = int(round(float(plant["payload_period"]) / dt))
-    if period_steps < 1 or n_steps < 1:
-        raise InvalidInputError("duration and payload_period must be at least one sample")
     light, heavy = payload_thetas(plant)
     amp_d = np.asarray(plant["disturbance_amplitude"], dtype=float)
     w_d = 2.0 * math.pi * np.asarray(plant["disturbance_frequency_hz"], dtype=float)
@@ -158,8 +219,6 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
             delay=float(cfg["delay"]), relax_margin=float(cfg["relax_margin"]),
             relax_selection=cfg["relax_selection"], window=float(cfg["window"])))
         reset_steps = int(round(float(cfg["reset_period"]) / dt))
-        if reset_steps < 1:
-            raise InvalidInputError("unfalsified.reset_period must be at least one sample")
         d_bar = np.asarray(cfg["d_bar"], dtype=float)
         tags = np.array([0, 1])
     elif case.controller == "slotine_li":
@@ -337,6 +396,7 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
     from ..progress import run_with_progress
 
     started = time.perf_counter()
+    check_config(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     cases = cases_from_config(config)

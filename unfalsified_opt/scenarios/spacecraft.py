@@ -20,6 +20,17 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..config import (
+    COUNT,
+    FINITE,
+    NON_NEGATIVE,
+    POSITIVE,
+    Choice,
+    Number,
+    Subset,
+    Vector,
+    check_values,
+)
 from ..errors import InvalidInputError
 from ..loop import Event, Supervisor, SupervisorConfig
 from ..plants.spacecraft import ChannelModel, Weights, frequency_check, frequency_grid
@@ -27,6 +38,67 @@ from ..select.rules import make_rule
 from ..signals import DiscreteFilter, FilterBank, RunningGram, discretize
 
 CHANNELS = ("azimuth", "elevation")
+
+_PD = Vector(POSITIVE, 2)  # θ = (1/C_p, C_d/C_p) of a PD: C_p > 0 (u divides by θ₁), C_d > 0
+
+SCHEMA = {
+    "simulation.duration": POSITIVE,
+    "simulation.dt": POSITIVE,
+    "simulation.divergence_error": Number(low=0.0, low_open=True, allow_inf=True),
+    "plant.inertia": POSITIVE,
+    "plant.mode_frequency_hz": POSITIVE,
+    "plant.mode_uncertainty": Number(low=-1.0, low_open=True),
+    "plant.modal_fraction": Number(low=0.0, high=1.0, high_open=True),
+    "plant.mode_damping": NON_NEGATIVE,
+    "plant.position_noise": NON_NEGATIVE,
+    "plant.quantisation": NON_NEGATIVE,
+    "plant.rate_noise": NON_NEGATIVE,
+    "reference.amplitude": Vector(FINITE, 2),
+    "reference.slew_times": Vector(POSITIVE),
+    "reference.hold_time": NON_NEGATIVE,
+    "specification.peak": POSITIVE,
+    "specification.corner_hz": POSITIVE,
+    "specification.floor_ratio": POSITIVE,
+    "specification.control_bound": POSITIVE,
+    "unfalsified.theta_lower": Vector(FINITE, 2),
+    "unfalsified.theta_upper": Vector(FINITE, 2),
+    "unfalsified.theta_scale": Vector(POSITIVE, 2),
+    "unfalsified.rate_loop_bound": POSITIVE,
+    "unfalsified.initial_theta": _PD,
+    "unfalsified.nominal_theta": _PD,
+    "unfalsified.selection": Choice(("deepest", "projection")),
+    "unfalsified.selection_margin": NON_NEGATIVE,
+    "unfalsified.bands_hz": Vector(POSITIVE, min_length=0),
+    "unfalsified.band_quality": POSITIVE,
+    "unfalsified.check_every": COUNT,
+    "unfalsified.energy_margin": NON_NEGATIVE,
+    "unfalsified.empty_policy": Choice(("keep", "reset", "raise")),
+    "safety.zoom_lower": Vector(POSITIVE, 2),
+    "safety.zoom_upper": Vector(POSITIVE, 2),
+    "safety.zoom_grid": Vector(COUNT, 2),
+    "monte_carlo.draws": Number(low=0, integer=True),
+    "monte_carlo.mode_uncertainty": Vector(Number(low=-1.0, low_open=True), 2),
+    "run.channels": Subset(CHANNELS),
+}
+"""Every value of scenarios/spacecraft.toml and what it must be (checked before a run).
+``empty_policy`` has no relax or window: a QuadraticSet has no specification level."""
+
+
+def check_config(config: dict) -> None:
+    """Refuse a configuration the simulation cannot run (InvalidInputError naming the key)."""
+    check_values(config, SCHEMA)
+    sim, cfg = config["simulation"], config["unfalsified"]
+    if round(sim["duration"] / sim["dt"]) < 1:
+        raise InvalidInputError(f"simulation.duration = {sim['duration']:g} is shorter than one "
+                                f"sample (simulation.dt = {sim['dt']:g})")
+    if any(lo > hi for lo, hi in zip(cfg["theta_lower"], cfg["theta_upper"], strict=True)):
+        raise InvalidInputError("unfalsified.theta_lower must not exceed theta_upper")
+    zoom = config["safety"]
+    if any(lo >= hi for lo, hi in zip(zoom["zoom_lower"], zoom["zoom_upper"], strict=True)):
+        raise InvalidInputError("safety.zoom_lower must lie below safety.zoom_upper")
+    lo, hi = config["monte_carlo"]["mode_uncertainty"]
+    if lo > hi:
+        raise InvalidInputError("monte_carlo.mode_uncertainty must be [lo, hi] with lo <= hi")
 
 
 @dataclass
@@ -162,6 +234,7 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     from ..sets.quadratic import QuadraticSet
 
     started = time.perf_counter()
+    check_config(config)
     if channel not in CHANNELS:
         raise InvalidInputError(f"unknown channel {channel!r}; choose from {CHANNELS}")
     sim, plant, cfg = config["simulation"], config["plant"], config["unfalsified"]
@@ -416,6 +489,7 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     from ..progress import progress_meter, run_with_progress
 
     started = time.perf_counter()
+    check_config(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     seed = 0 if seed is None else int(seed)
