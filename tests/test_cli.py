@@ -222,3 +222,35 @@ def test_the_packaged_configurations_pass_their_own_checks():
 
     for name in ("robot-arm", "spacecraft"):
         check_config(name, load_config(name))
+
+
+# ------------------------------------- issue 9, item 13a: summary.json says who answered
+def event_solvers(folder):
+    with open(folder / "events.csv", newline="") as fh:
+        return sorted({row["solver"] for row in csv.DictReader(fh) if row["solver"]})
+
+
+@pytest.mark.parametrize("scenario, solver, args", [
+    ("robot-arm", None, ["--set", "simulation.duration=0.2",
+                         "--set", 'run.controllers=["unfalsified"]',
+                         "--set", "actuator.bandwidths_hz=[inf]"]),
+    ("robot-arm", "clarabel", ["--set", "simulation.duration=0.2",
+                               "--set", 'run.controllers=["unfalsified"]',
+                               "--set", "actuator.bandwidths_hz=[inf]"]),
+    ("spacecraft", None, ["--set", "simulation.duration=120", "--set", "monte_carlo.draws=0",
+                          "--set", 'run.channels=["azimuth"]']),
+])
+def test_summary_names_the_requested_solver_and_the_backends_that_answered(
+        tmp_path, scenario, solver, args):
+    """A default robot-arm run wrote "solver": "clarabel" while daqp answered every event,
+    and the spacecraft wrote "default": both scenarios now write the same two keys."""
+    extra = [] if solver is None else ["--solver", solver]
+    assert main(["run", scenario, "--out", str(tmp_path), "--quiet", "--no-plot",
+                 *extra, *args]) == 0
+    summary = json.loads((tmp_path / "summary.json").read_text())
+    assert summary["solver"] == solver
+    answered = event_solvers(tmp_path)
+    assert answered  # these runs select at least once
+    assert summary["solvers_answered"] == answered
+    if solver is not None:
+        assert answered == [solver]

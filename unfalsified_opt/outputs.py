@@ -41,6 +41,15 @@ def _jsonable(value):
     return value
 
 
+def solver_fields(requested: str | None, events_by_case: dict[str, list[Event]]) -> dict:
+    """summary.json's solver keys, the same for every scenario: ``solver`` is the backend asked
+    for with ``--solver`` (None: each rule's default), ``solvers_answered`` the backends named
+    by the events of events.csv, i.e. those that actually answered the selections (sorted;
+    empty when no selection was needed)."""
+    answered = {e.solver for events in events_by_case.values() for e in events if e.solver}
+    return {"solver": requested, "solvers_answered": sorted(answered)}
+
+
 def write_summary(out_dir: Path, summary: dict) -> Path:
     path = out_dir / "summary.json"
     path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")

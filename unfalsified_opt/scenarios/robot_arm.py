@@ -392,7 +392,7 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
     """
     from pathlib import Path
 
-    from ..outputs import versions, write_events, write_summary, write_trajectory
+    from ..outputs import solver_fields, versions, write_events, write_summary, write_trajectory
     from ..progress import run_with_progress
 
     started = time.perf_counter()
@@ -407,11 +407,12 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
         lambda case, tick: simulate_case(config, case, solver=solver, progress=tick))
     metrics = {r.case.label: case_metrics(r, config) for r in results}
     table = format_table(list(metrics.values()))
+    events = {r.case.label: r.events for r in results}
     summary = {
         "scenario": "robot-arm",
         "parameters": config,
         "seed": seed,
-        "solver": solver or "clarabel",
+        **solver_fields(solver, events),
         "versions": versions(),
         "wall_time_s": time.perf_counter() - started,
         "cases": metrics,
@@ -420,7 +421,7 @@ def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = 
             f"<case>__{k}" for k in ("q", "q_ref", "u", "theta_hat", "theta_true")]},
     }
     write_trajectory(out_dir, trajectory_arrays(results))
-    write_events(out_dir, {r.case.label: r.events for r in results}, 4)
+    write_events(out_dir, events, 4)
     if plot:
         from .robot_arm_figures import write_figures
 

@@ -485,7 +485,7 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     """Run both channels, write the outputs of SPEC §4.3, return the summary."""
     from pathlib import Path
 
-    from ..outputs import versions, write_events, write_summary, write_trajectory
+    from ..outputs import solver_fields, versions, write_events, write_summary, write_trajectory
     from ..progress import progress_meter, run_with_progress
 
     started = time.perf_counter()
@@ -525,13 +525,14 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
         for key in ("r", "y", "u", "theta_hat"):
             arrays[f"{r.channel}__{key}"] = getattr(r, key)
     write_trajectory(out_dir, arrays)
-    write_events(out_dir, {r.channel: r.events for r in results}, 2)
+    events = {r.channel: r.events for r in results}
+    write_events(out_dir, events, 2)
     if plot:
         from .spacecraft_figures import write_figures
 
         write_figures(out_dir / "figures", results, config, fixed, mc)
     summary = {"scenario": "spacecraft", "parameters": config, "seed": seed,
-               "solver": solver or "default", "versions": versions(),
+               **solver_fields(solver, events), "versions": versions(),
                "wall_time_s": time.perf_counter() - started, "channels": metrics,
                "monte_carlo": mc,
                "outputs": {"trajectory_keys": ["t", "channels"] + [
