@@ -365,9 +365,11 @@ def test_outer_bound_box_of_a_disc():
 
 
 def test_prune_drops_only_redundant_rows_and_never_changes_membership():
+    # the big disc is implied by the small one, which is newer: it may go; a row implied only
+    # by an older row may not (forgetting the older row would need it back)
     S = unit_set()
-    S.add_quadratic(*disc([1, 0], 1.0), t=0.0)
-    S.add_quadratic(*disc([1, 0], 5.0), t=1.0)              # contains the first disc
+    S.add_quadratic(*disc([1, 0], 1.0), t=1.0)
+    S.add_quadratic(*disc([1, 0], 5.0), t=0.0)              # contains the first disc
     S.add_halfspaces([[1.0, 0.0]], [20.0], t=2.0)            # far away
     S.add_quadratic(*outside_disc([1.0, 0.0], 0.5), t=3.0)   # the hole is not redundant
     grid = np.stack(np.meshgrid(np.linspace(-1, 3, 41), np.linspace(-2, 2, 41)), -1)
@@ -375,8 +377,12 @@ def test_prune_drops_only_redundant_rows_and_never_changes_membership():
     before = [S.contains(p) for p in grid]
     dropped = S.prune()
     assert dropped == 2
-    assert S.rows().t.tolist() == [0.0, 3.0]
+    assert S.rows().t.tolist() == [1.0, 3.0]
     assert [S.contains(p) for p in grid] == before
+    older = unit_set()
+    older.add_quadratic(*disc([1, 0], 1.0), t=0.0)
+    older.add_quadratic(*disc([1, 0], 5.0), t=1.0)          # implied only by an older row
+    assert older.prune() == 0 and older.n_constraints == 2
 
 
 # ---------------------------------------------------------------------- persistence, forgetting

@@ -14,7 +14,10 @@ for n ≤ 6 this is faster than any solver call (SPEC §5 anchors).
 The start must be strictly feasible; the callers construct one (the slack variable s of the
 deepest-point problem makes δ = 0 feasible, and the projection starts from a deep point).
 At the end of a centring step at parameter t the duality gap of the convex problem is at most
-about (number of barrier terms)/t: ``gap`` reports that bound.
+about (number of barrier terms)/t: ``gap`` reports that bound. A centring step that ends
+because the decrement fell below the round-off of the barrier value, or because the line search
+made no progress, is *not* centred: the bound does not hold there, and the result says
+``converged=False`` (the callers then restart from the point reached, with fresh data).
 """
 
 from __future__ import annotations
@@ -50,10 +53,13 @@ def _constraint_values(z, P, q, r, e, n):
     return g
 
 
-def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> BarrierResult:
+def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float,
+          gap_rel: float = 0.0) -> BarrierResult:
     """Minimise cᵀz + ½zᵀHz over the rows (P, q, r, e) and the box lo < δ < hi, from z0.
 
     ``e`` is the coefficient of the last variable s in each row (``None``: no s variable).
+    The run stops once the gap bound is at most max(gap_tol, gap_rel·|cᵀz|): a target relative
+    to the objective reached, which the caller cannot know before the solve.
     """
     n = lo.shape[0]
     dim = z0.shape[0]
@@ -102,9 +108,11 @@ def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> Barrier
             step = y * scaling
             decrement = -grad @ step
             steps += 1
-            if decrement <= 2.0 * CENTRING_TOL or decrement <= ROUNDOFF * abs(value):
+            if decrement <= 2.0 * CENTRING_TOL:
                 centred = True
                 break
+            if decrement <= ROUNDOFF * abs(value):
+                break  # below the round-off of the barrier value: stuck, not centred
             alpha = 1.0
             for _ in range(80):
                 trial = z + alpha * step
@@ -116,7 +124,8 @@ def solve(c, H, P, q, r, e, lo, hi, z0, *, gap_tol: float, t0: float) -> Barrier
                 break  # no progress possible at this t: round-off floor
             z, value, g, up, down = trial, new_value, new_g, new_up, new_down
         clean = clean and centred
-        if n_terms / t <= gap_tol or steps >= MAX_NEWTON:
-            return BarrierResult(z, n_terms / t, steps, clean and n_terms / t <= gap_tol)
+        target = max(gap_tol, gap_rel * abs(float(c @ z)))
+        if n_terms / t <= target or steps >= MAX_NEWTON:
+            return BarrierResult(z, n_terms / t, steps, clean and n_terms / t <= target)
         t *= GROWTH
         value, g, up, down = barrier(z)

@@ -1,6 +1,7 @@
 """Selection on a QuadraticSet: deepest point and projection, certified.
 
-Both work in the set's scaled coordinates x = θ/d and combine two loops:
+Both work in the set's stored coordinates x = (θ − o)/d (``QuadraticSet.to_coordinates``) and
+combine two loops:
 
 * **Constraint generation** (as for polytopes, ``_working_set.py``): the convex subproblem is
   posed on a working set of the rows tightest at the current point; at its solution every
@@ -14,7 +15,15 @@ Both work in the set's scaled coordinates x = θ/d and combine two loops:
   minimum slack non-decreasing (deepest point) or the distance non-increasing (projection).
 
 For convex rows A⁺ = A, the subproblem is the problem itself, and one pass is globally
-optimal. The subproblems are solved by the dense barrier method of ``_barrier.py``.
+optimal. The subproblems are solved by the dense barrier method of ``_barrier.py``; its start
+and its stopping target do not depend on how tight the start point is (a start on the boundary
+of a row, where every value is 0, used to make t₀ = n/1e-300), and a solve that did not end
+centred is repeated from the point it reached.
+
+Every returned θ is certified by ``S.certify(θ, tol)`` on θ itself. ``infeasible`` is returned
+only with a verified S-lemma certificate (``quadratic_bounds.outer_bound``, on the working-set
+rows first: any subset of the rows gives a valid proof); the barrier's gap is never a proof of
+emptiness. Without a point and without a proof the answer is ``undecided``.
 """
 
 from __future__ import annotations
@@ -25,6 +34,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import theta_vector, tolerance
 from ..errors import SolverBackendError, UnknownSolverError
 from ..solution import Solution, Status
 from . import _barrier
@@ -37,7 +47,11 @@ MAX_CCP = 60
 MAX_ROUNDS = 50
 MAX_STARTS = 6
 REL_TOL = 1e-10
-"""Relative accuracy of each convex subproblem (barrier gap / magnitude of the slacks)."""
+"""Relative accuracy of each convex subproblem (barrier gap / magnitude of the objective)."""
+START_FLOOR = 1e-8
+"""The deepest-point start s₀ lies at least START_FLOOR·(1 + ‖x‖²)/2 below the tightest slack
+(normalised units): on a row's boundary the values are 0 and give no scale of their own. The
+gap target is REL_TOL times the larger of that spread and |s| at the end."""
 INTERIOR = 1e-6
 """A start point is pulled this fraction of the box width inside the box."""
 
@@ -63,8 +77,8 @@ class _Geometry:
     def __init__(self, S, margin: float = 0.0):
         self.S = S
         self.d = S.scale
-        self.lo = S.lower / self.d
-        self.hi = S.upper / self.d
+        self.lo = S.to_coordinates(S.lower)
+        self.hi = S.to_coordinates(S.upper)
         self.Q, self.kind = S._live()
         if margin > 0:
             # every row tightened to φ̃ᵀ(Q̂ + m I)φ̃ ≤ 0, i.e. v(x) ≤ −m (1 + |x|²): a margin on
@@ -104,27 +118,30 @@ class _Geometry:
 def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
     """Convex–concave procedure with constraint generation from x0 (strictly inside the box).
 
-    Returns (x, exact values at x, working set, proof) where ``proof`` is an upper bound on the
-    optimal slack valid for the whole set when every working row was used unrestricted
-    (convex), else None.
+    Returns (x, exact values at x, working set, optimal) where ``optimal`` says the last
+    subproblem was the problem itself on its working set (convex rows) and was solved to its
+    gap target with every centring step finished: x is then the global optimum, up to that
+    target. It decides only when to stop trying starts, never emptiness.
     """
     n = geo.n
     x = x0
     vals = geo.values(x)
     ws = initial_working_set(-vals, hint)
     slack = -float(np.max(vals))
-    proof = None
+    optimal = False
     for _ in range(MAX_CCP):
         for _ in range(MAX_ROUNDS):
             P, q, r, modified = geo.restricted(ws, x, vals)
-            scale = max(float(np.max(np.abs(r))), 1e-300)
-            s0 = float(np.min(-r)) - 0.5 * scale
+            spread = max(float(np.max(np.abs(r))), START_FLOOR * (1.0 + float(x @ x)))
+            s0 = float(np.min(-r)) - 0.5 * spread
             z0 = np.append(np.zeros(n), s0)
             c = np.zeros(n + 1)
             c[n] = -1.0
+            # t₀ centres the start along s: there ∂/∂s of the barrier, Σ 1/(−rᵢ − s₀), equals t
+            t0 = float(np.sum(1.0 / (-r - s0)))
             started = time.perf_counter()
             out = _barrier.solve(c, None, P, q, r, np.ones(r.shape[0]), geo.lo - x, geo.hi - x,
-                                 z0, gap_tol=REL_TOL * scale, t0=(r.shape[0] + 2 * n) / scale)
+                                 z0, gap_tol=REL_TOL * spread, gap_rel=REL_TOL, t0=t0)
             stats.solve_time += time.perf_counter() - started
             stats.n_solves += 1
             stats.iterations += out.newton_steps
@@ -138,19 +155,18 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
             if fresh.size > MAX_ADD:
                 fresh = fresh[np.argpartition(vals_new[fresh], -MAX_ADD)[-MAX_ADD:]]
             ws = np.union1d(ws, fresh)
-        exact = not modified and out.converged
-        if exact:
-            proof = s_ws + 2.0 * out.gap
+        optimal = not modified and out.converged
         new_slack = -float(np.max(vals_new))
         if new_slack < slack:  # round-off floor: the previous point is as good
             break
         gain = new_slack - slack
         x, vals, slack = x_new, vals_new, new_slack
-        # an inexact solve (far from the set, where the shifted data lose digits) is repeated
-        # around the new point, as the convex–concave procedure itself is
-        if exact or gain <= 1e-9 * max(abs(slack), 1e-300):
+        # an unfinished solve (stopped at round-off, or far from the set, where the shifted
+        # data lose digits) is repeated around the new point, as the convex–concave procedure
+        # itself is
+        if optimal or gain <= 1e-9 * max(abs(slack), 1e-300):
             break
-    return x, vals, ws, proof
+    return x, vals, ws, optimal
 
 
 def _halton(k: int, n: int) -> np.ndarray:
@@ -189,7 +205,7 @@ def _starts(geo: _Geometry, previous, nonconvex: bool) -> list[np.ndarray]:
     not left to luck: uniform points in [5e-6, 1e4] almost never fall below 1."""
     starts = []
     if previous is not None:
-        starts.append(geo.interior(np.asarray(previous, dtype=float) / geo.d))
+        starts.append(geo.interior(geo.S.to_coordinates(previous)))
     centre = 0.5 * (geo.lo + geo.hi)
     starts.append(centre)
     if not nonconvex:
@@ -209,62 +225,78 @@ def _starts(geo: _Geometry, previous, nonconvex: bool) -> list[np.ndarray]:
 def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
                   margin: float = 0.0) -> Solution:
     """See QuadraticSet.deepest_point; ``margin`` > 0 works on the tightened rows of
-    _Geometry (used by ``project``), and ``figure`` is then the slack beyond that margin."""
+    _Geometry (used by ``project``), and ``figure`` is then the slack beyond that margin. The
+    returned θ is certified against the set's own rows (not the tightened ones)."""
     started = time.perf_counter()
     name = _check_solver(solver)
     geo = _Geometry(S, margin)
-    centre = 0.5 * (geo.lo + geo.hi)
     if geo.m == 0:
-        return Solution(Status.OPTIMAL, centre * geo.d, float("inf"), "slack", "none",
-                        certified=True, max_violation=0.0,
+        theta = S.from_coordinates(0.5 * (geo.lo + geo.hi))
+        check = S.certify(theta, tol)
+        return Solution(Status.OPTIMAL if check.certified else Status.OPTIMAL_INACCURATE,
+                        theta, float("inf"), "slack", "none", certified=check.certified,
+                        max_violation=check.max_violation,
                         total_time=time.perf_counter() - started)
     nonconvex = bool(np.any(geo.kind == 3))
     starts = _starts(geo, previous, nonconvex)
     stats = _Stats()
     best = None
     for k, x0 in enumerate(starts):
-        x, vals, ws, proof = _deepest_from(geo, x0, working_set if k == 0 else None, stats, tol)
+        x, vals, ws, optimal = _deepest_from(geo, x0, working_set if k == 0 else None, stats,
+                                             tol)
         slack = -float(np.max(vals))
         if best is None or slack > best[1]:
-            best = (x, slack, ws, proof)
-        if slack >= 0 or proof is not None:
-            break  # a certified point, or the global answer of a convex problem
-    x, slack, ws, proof = best
-    theta = x * geo.d
+            best = (x, slack, ws)
+        if slack >= 0 or optimal:
+            break  # a point inside, or the global answer of a convex problem
+    x, slack, ws = best
+    theta = S.from_coordinates(x)
     common = dict(solver=name, solve_time=stats.solve_time, iterations=stats.iterations,
                   n_solves=stats.n_solves)
-    if slack < -tol:
-        bound = proof
-        if bound is None:
-            bound = _outer_proof(S)
-        if bound is not None and bound < 0:
-            return Solution(Status.INFEASIBLE, None, bound, "slack", working_set=ws,
-                            total_time=time.perf_counter() - started,
-                            message="empty: the minimum normalised slack is at most "
-                                    f"{bound:.3g} everywhere", **common)
-    worst = max(S.box_violation(theta), -slack)
-    certified = worst <= tol
-    status = Status.OPTIMAL if certified else Status.OPTIMAL_INACCURATE
-    message = ""
-    if nonconvex:
-        message = "local optimum of the convex–concave procedure (nonconvex rows)"
-    if not certified:
-        message = ("no point of the set found (best minimum slack "
-                   f"{slack:.3g}); emptiness not proven")
-    return Solution(status, theta, slack, "slack", certified=certified,
-                    max_violation=max(worst, 0.0), working_set=trim(ws, -geo.values(x)),
-                    total_time=time.perf_counter() - started, message=message, **common)
+    check = S.certify(theta, tol)
+    if check.certified:
+        message = "local optimum of the convex–concave procedure (nonconvex rows)" \
+            if nonconvex else ""
+        return Solution(Status.OPTIMAL, theta, slack, "slack", certified=True,
+                        max_violation=check.max_violation,
+                        working_set=trim(ws, -geo.values(x)),
+                        total_time=time.perf_counter() - started, message=message, **common)
+    proof = _emptiness_proof(S, ws)
+    if proof is not None:
+        return Solution(Status.INFEASIBLE, None, -proof, "slack", working_set=ws,
+                        total_time=time.perf_counter() - started,
+                        message="empty: S-lemma certificate verified in NumPy (λ_min = "
+                                f"{proof:.3g} > its rounding bound)", **common)
+    if slack >= -tol:
+        # inside up to tol as computed, but not within the rounding bound: a point, not ok
+        return Solution(Status.OPTIMAL_INACCURATE, theta, slack, "slack", certified=False,
+                        max_violation=check.max_violation,
+                        working_set=trim(ws, -geo.values(x)),
+                        total_time=time.perf_counter() - started,
+                        message="point found but not certified (max violation "
+                                f"{check.max_violation:.3g} > tol {tol:g})", **common)
+    return Solution(Status.UNDECIDED, None, slack, "slack", working_set=ws,
+                    total_time=time.perf_counter() - started,
+                    message=f"no point of the set found (best minimum slack {slack:.3g}) and "
+                            "no S-lemma certificate of emptiness", **common)
 
 
-def _outer_proof(S):
-    """The S-lemma bound (negative proves emptiness), or None when no SDP solver is usable."""
+def _emptiness_proof(S, ws):
+    """λ_min > 0 of a verified S-lemma certificate (working-set rows first, then the tightest
+    rows of the set), or None when there is none or no SDP solver is usable."""
     from .quadratic_bounds import outer_bound
 
-    try:
-        bound = outer_bound(S)
-    except (ImportError, SolverBackendError):
-        return None  # no proof available: the caller reports an honest non-optimal status
-    return -bound.certificate_margin if bound.empty else None
+    candidates = [np.asarray(ws, dtype=np.int64)]
+    if candidates[0].size < S.n_constraints:
+        candidates.append(None)
+    for rows in candidates:
+        try:
+            bound = outer_bound(S, rows=rows)
+        except (ImportError, SolverBackendError):
+            return None  # no proof available: the caller reports an honest non-optimal status
+        if bound.empty:
+            return bound.certificate_margin
+    return None
 
 
 def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution:
@@ -273,18 +305,16 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
     streamed row (a slightly larger running integral) falsifies it again at once."""
     started = time.perf_counter()
     name = _check_solver(solver)
-    if not (np.isfinite(margin) and margin >= 0.0):
-        from ..errors import InvalidInputError
-
-        raise InvalidInputError(f"margin must be finite and non-negative, got {margin!r}")
+    margin = tolerance(margin, "margin")
+    tol = tolerance(tol)
+    point = theta_vector(theta, S.n)
     geo = _Geometry(S, margin)
-    point = np.asarray(theta, dtype=float)
-    from .._validate import theta_vector
-
-    point = theta_vector(point, S.n)
-    if np.max(geo.values(point / geo.d), initial=-np.inf) <= 0 and S.box_violation(point) <= 0:
-        return Solution(Status.OPTIMAL, point, 0.0, "distance", "none", certified=True,
-                        max_violation=0.0, total_time=time.perf_counter() - started)
+    if np.max(geo.values(S.to_coordinates(point)), initial=-np.inf) <= 0:
+        check = S.certify(point, tol)
+        if check.certified:
+            return Solution(Status.OPTIMAL, point, 0.0, "distance", "none", certified=True,
+                            max_violation=check.max_violation,
+                            total_time=time.perf_counter() - started)
     deep = deepest_point(S, previous=point, tol=tol, margin=margin)
     if margin > 0 and (not deep.ok or deep.figure <= 0):
         # the tightened set has no interior point (it may be empty while the set is not):
@@ -297,18 +327,19 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
         return Solution(Status.INFEASIBLE, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started, message=deep.message)
     if not deep.ok or deep.figure <= 0:
-        return Solution(Status.OPTIMAL_INACCURATE, None, float("nan"), "distance", name,
+        return Solution(Status.UNDECIDED, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started,
-                        message="no strictly interior point found to start from")
+                        message="no strictly interior point found to start from, and no "
+                                f"proof of emptiness ({deep.status}: {deep.message})")
     n = geo.n
-    target = point / geo.d
+    target = S.to_coordinates(point)
     # The barrier needs a start strictly inside the box too; the deepest point maximises the row
     # slacks and may sit on a box face (e.g. θ₂ = 0), so move it inward by a hair and re-check.
     inset = 1e-9 * (geo.hi - geo.lo)
-    x = np.clip(deep.theta / geo.d, geo.lo + inset, geo.hi - inset)
+    x = np.clip(S.to_coordinates(deep.theta), geo.lo + inset, geo.hi - inset)
     vals = geo.values(x)
     if np.max(vals, initial=-np.inf) >= 0:
-        return Solution(Status.OPTIMAL_INACCURATE, None, float("nan"), "distance", name,
+        return Solution(Status.UNDECIDED, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started,
                         message="the deepest point lies on the box and no interior start exists")
     ws = initial_working_set(-vals, deep.working_set)
@@ -347,13 +378,12 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
         x, vals, distance2 = x_new, vals_new, new_distance2
         if not modified or gain <= 1e-9 * distance2:
             break
-    theta_out = x * geo.d
-    worst = S.max_violation(theta_out)
-    certified = worst <= tol
-    status = Status.OPTIMAL if certified else Status.OPTIMAL_INACCURATE
+    theta_out = S.from_coordinates(x)
+    check = S.certify(theta_out, tol)
+    status = Status.OPTIMAL if check.certified else Status.OPTIMAL_INACCURATE
     return Solution(status, theta_out, float(np.sqrt(distance2)), "distance", name,
                     solve_time=stats.solve_time, iterations=stats.iterations,
-                    n_solves=stats.n_solves, certified=certified,
-                    max_violation=max(worst, 0.0), working_set=trim(ws, -vals),
+                    n_solves=stats.n_solves, certified=check.certified,
+                    max_violation=check.max_violation, working_set=trim(ws, -vals),
                     total_time=time.perf_counter() - started,
                     message="local (convex–concave procedure)" if np.any(geo.kind == 3) else "")

@@ -1,7 +1,8 @@
 """Outer bounds of a QuadraticSet by the S-lemma (Shor SDP relaxation), verified exactly.
 
-Coordinates: u = (θ/d − c)/w ∈ [−1, 1]ⁿ on the box (c, w its centre and half-width in scaled
-units), ψ = (u, 1). Each stored row is ψᵀQᵢψ ≤ 0 and each box side ψᵀBⱼψ = uⱼ² − 1 ≤ 0.
+Coordinates: u = (x − c)/w ∈ [−1, 1]ⁿ on the box, x = (θ − o)/d the set's stored coordinates
+(c, w the box's centre and half-width in them), ψ = (u, 1). Each stored row is ψᵀQᵢψ ≤ 0
+and each box side ψᵀBⱼψ = uⱼ² − 1 ≤ 0.
 
 * **Emptiness.** If λ ≥ 0, μ ≥ 0 make M = Σλᵢ Qᵢ + Σμⱼ Bⱼ positive definite, no ψ with last
   entry 1 satisfies every row and the box: ψᵀMψ would be both ≤ 0 and ≥ λ_min(M)‖ψ‖² > 0.
@@ -24,7 +25,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..errors import SolverBackendError, UnknownSolverError
+from ..errors import InvalidInputError, SolverBackendError, UnknownSolverError
 
 MAX_ROWS = 200
 """The S-lemma SDP uses at most this many rows (the tightest ones): any subset gives a valid
@@ -49,8 +50,7 @@ class OuterBound:
 
 def _unit_box_rows(S, rows):
     """Qᵢ in u coordinates (see the module docstring) for the chosen rows."""
-    d = S.scale
-    lo, hi = S.lower / d, S.upper / d
+    lo, hi = S.to_coordinates(S.lower), S.to_coordinates(S.upper)
     centre, half = 0.5 * (lo + hi), 0.5 * (hi - lo)
     n = S.n
     T = np.zeros((n + 1, n + 1))
@@ -80,7 +80,7 @@ def _choose_rows(S, rows):
     if rows is not None:
         rows = np.unique(np.asarray(rows, dtype=np.int64))
         if rows.size and (rows[0] < 0 or rows[-1] >= m):
-            raise ValueError(f"rows must index stored rows 0..{m - 1}")
+            raise InvalidInputError(f"rows must index stored rows 0..{m - 1}")
         return rows
     if m <= MAX_ROWS:
         return np.arange(m)
@@ -141,9 +141,8 @@ def outer_bound(S, *, solver=None, rows=None, box: bool = False) -> OuterBound:
                     u_hi[j] = min(u_hi[j], beta)
                 else:
                     u_lo[j] = max(u_lo[j], -beta)
-        d = S.scale
-        lower = np.maximum((centre + half * u_lo) * d, S.lower)
-        upper = np.minimum((centre + half * u_hi) * d, S.upper)
+        lower = np.maximum(S.from_coordinates(centre + half * u_lo), S.lower)
+        upper = np.minimum(S.from_coordinates(centre + half * u_hi), S.upper)
     return OuterBound(False, margin, lower, upper, rows, solver, time.perf_counter() - started)
 
 
@@ -205,46 +204,73 @@ def upper_on_box(Q, lo, hi):
     return bound + 16.0 * np.finfo(float).eps * scale
 
 
-def prune(S, *, solver=None, tol=1e-8) -> int:
-    """Drop data rows that hold strictly on a proven outer box of the set relaxed by ``tol``.
+PRUNE_LEVELS = 4
+"""Stamp thresholds tried by ``prune``: +inf, then the stamps a quarter, a half and three
+quarters of the way from the newest to the oldest data row."""
 
-    Soundness: the box B is proven (S-lemma) for {box + tol, every row ≤ tol}. A candidate row
-    is dropped only if it is also < 0 on a second box B' proven for the same relaxed set built
-    from the *kept* rows alone. Then any θ meeting the kept rows and the box within tol' ≤ tol
-    lies in B', where the dropped rows hold: ``contains(θ, tol')`` is unchanged.
+
+def _thresholds(stamps: np.ndarray) -> list[float]:
+    """Thresholds τ, newest first: +inf and quantiles of the distinct finite stamps."""
+    finite = np.unique(stamps[np.isfinite(stamps)])[::-1]
+    picks = [float(finite[int(f * finite.size)]) for f in (0.25, 0.5, 0.75)] \
+        if finite.size else []
+    return sorted(set([np.inf, *picks][:PRUNE_LEVELS]), reverse=True)
+
+
+def prune(S, *, solver=None, tol=1e-8) -> int:
+    """Drop data rows that are proven redundant, in a way that no later ``forget_before``
+    can undo; returns how many.
+
+    Rule: a data row j stamped tⱼ (NaN: +inf, never forgotten) may be dropped only by a proof
+    that uses the box, the prior rows and kept rows stamped ≥ tⱼ, since exactly those are
+    still stored whenever row j would be. For each threshold τ, newest first, the proof
+    rows are R_τ = prior ∪ {kept data rows with t ≥ τ} and the candidates the kept data rows
+    with t < τ (disjoint from R_τ). An S-lemma outer box B_τ is proven for {box relaxed by
+    tol · d, every row of R_τ relaxed to ≤ tol}; a candidate is dropped if its proven upper
+    bound on B_τ (``upper_on_box``) is < 0.
+
+    Why membership is unchanged, after any ``forget_before(t_f)`` and any later rows: take θ
+    meeting the box and every stored row within tol' ≤ tol. Let j be a dropped row with
+    tⱼ ≥ t_f (older ones are forgotten in both sets). Its proof rows have stamps ≥ τ > tⱼ ≥ t_f,
+    so none is forgotten; each was kept here, and any later prune drops a row only by a proof
+    from rows with larger stamps still, so by induction from the newest stamp down θ meets
+    every proof row within tol. Then θ ∈ B_τ, where row j is < 0. Candidates at a later
+    (smaller) τ never include rows used at an earlier one (those have t ≥ τ_earlier > τ).
     """
     p, m = S.n_prior, S.n_constraints
     if m == p:
         return 0
+    stamps = np.where(np.isnan(S.rows().t), np.inf, S.rows().t)
     relaxed = _relaxed_copy(S, tol)
-    first = outer_bound(relaxed, solver=solver, box=True)
-    if first.empty or first.lower is None:
-        return 0  # nothing can be proven redundant on an empty set
-    d = S.scale
     Q, _ = S._live()
-    candidate = np.zeros(m, dtype=bool)
-    candidate[p:] = upper_on_box(Q[p:], first.lower / d, first.upper / d) < 0
-    if not candidate.any():
-        return 0
-    kept = relaxed.copy()
-    kept._drop(candidate)
-    second = outer_bound(kept, solver=solver, box=True)
-    if second.empty or second.lower is None:
-        return 0
-    verified = np.zeros(m, dtype=bool)
-    verified[candidate] = upper_on_box(Q[candidate], second.lower / d, second.upper / d) < 0
-    dropped = int(np.count_nonzero(verified))
-    if dropped:
-        S._drop(verified)
-    return dropped
+    dropped = np.zeros(m, dtype=bool)
+    for tau in _thresholds(stamps[p:]):
+        candidate = np.zeros(m, dtype=bool)
+        candidate[p:] = (stamps[p:] < tau) & ~dropped[p:]
+        if not candidate.any():
+            continue
+        proof_set = relaxed.copy()
+        proof_set._drop(candidate | dropped)
+        bound = outer_bound(proof_set, solver=solver, box=True)
+        if bound.empty or bound.lower is None:
+            continue  # an empty relaxed set: nothing is claimed redundant
+        lo, hi = S.to_coordinates(bound.lower), S.to_coordinates(bound.upper)
+        redundant = np.zeros(m, dtype=bool)
+        redundant[candidate] = upper_on_box(Q[candidate], lo, hi) < 0
+        dropped |= redundant
+    count = int(np.count_nonzero(dropped))
+    if count:
+        S._drop(dropped)
+    return count
 
 
 def _relaxed_copy(S, tol):
-    """The set with every row relaxed by ``tol`` (normalised) and the box by tol · d."""
+    """The set with every row relaxed by ``tol`` (normalised) and the box by tol · d, in the
+    same stored coordinates (same scale and origin)."""
     from ..sets.quadratic import QuadraticSet
 
     d = S.scale
-    relaxed = QuadraticSet(S.lower - tol * d, S.upper + tol * d, scale=d)
+    relaxed = QuadraticSet(S.lower - tol * d, S.upper + tol * d, scale=d, origin=S.origin)
     rows = S.rows()
     Q = rows.Q.copy()
     Q[:, -1, -1] -= tol

@@ -1,14 +1,25 @@
 """Quadratic unfalsified sets: a box prior intersected with streamed quadratic inequalities.
 
 A data row is θᵀAθ − 2θᵀB + C ≤ 0 (SPEC §2.2, eq. 3.60–3.62). With φ = (θ, 1) it is φᵀQφ ≤ 0,
-Q = [[A, −B], [−Bᵀ, C]]. Rows are stored in homogeneous form, in **scaled coordinates**
-x = θ / d (d = ``scale``: by default the half-widths of the box, so the box is O(1) whatever
-the units of θ) and **normalised** to unit Frobenius norm:
+Q = [[A, −B], [−Bᵀ, C]]. Rows are stored in homogeneous form, in **centred, scaled
+coordinates** x = (θ − o) / d (d = ``scale``: by default the half-widths of the box, so the box
+is O(1) whatever the units of θ; o = ``origin``, see below) and **normalised** to unit
+Frobenius norm:
 
-    Q̂ = D Q D / ρ,   D = diag(d, 1),   ρ = ‖D Q D‖_F,
+    Q̂ = Tᵀ Q T / ρ,   T = [[diag(d), o], [0, 1]],   ρ = ‖Tᵀ Q T‖_F,
 
-so the normalised value v(θ) = φ̃ᵀQ̂φ̃, φ̃ = (θ/d, 1), is dimensionless and comparable between
-rows; ρ (``describe_row``) turns it back into the row's own units. Linear rows gᵀθ ≤ h
+so the normalised value v(θ) = φ̃ᵀQ̂φ̃, φ̃ = (x, 1), is dimensionless and comparable between
+rows; ρ (``describe_row``) turns it back into the row's own units. Before T is applied and
+before the norm is taken, each row is divided by the power of two of its largest entry
+(``np.frexp``/``np.ldexp``, exact), so rows of size 1e-170 or 1e200 neither underflow nor
+overflow the norm; a row that is still not finite or all zero in the set's coordinates is
+refused (a row that is exactly zero as given holds everywhere and is kept, with ρ = 1).
+
+**Origin.** Per coordinate, o = 0 when the box side contains 0 or lies within one box width of
+it, else the centre of the side. Centring keeps the normalised values meaningful on a box far
+from 0 (θ ∈ [1e4 − 1, 1e4 + 1]: in θ/d a ball of radius 0.1 would be normalised by its
+constant term ≈ 1e8, and its values would lose eight digits); keeping o = 0 near 0 leaves the
+coordinates of boxes such as θ₁ ∈ [5e-6, 1e4] exactly θ/d. Linear rows gᵀθ ≤ h
 (``add_halfspaces``) are stored the same way, Q = [[0, g/2], [gᵀ/2, −h]], so one matrix–vector
 product evaluates every row: v = Q̂_flat @ vec(φ̃φ̃ᵀ).
 
@@ -33,13 +44,18 @@ from .._validate import (
     finite_vector,
     integer_tags,
     per_row,
+    real_array,
+    row_index,
     theta_vector,
     time_stamps,
+    time_value,
+    tolerance,
 )
 from ..errors import InvalidInputError
 from ..solution import Solution
 from ._box import BoxPrior
 from ._storage import GrowableRows
+from .halfspace import Certificate
 
 DEFAULT_TOL = 1e-8
 """Membership tolerance in normalised units (rows) and scaled units θ/d (box)."""
@@ -54,7 +70,18 @@ KINDS = ("linear", "convex", "degenerate", "nonconvex")
 _LINEAR, _CONVEX, _DEGENERATE, _NONCONVEX = range(4)
 
 _FORMAT = "unfalsified_opt.QuadraticSet"
-_FORMAT_VERSION = 1
+_FORMAT_VERSION = 2
+"""Version 2 stores the origin; version-1 files (origin 0) still load."""
+
+_EPS = np.finfo(float).eps
+
+
+def default_origin(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
+    """o per coordinate: 0 when [lower, upper] contains 0 or lies within one box width of it,
+    else the centre of the side (see the module docstring)."""
+    width = upper - lower
+    distance = np.maximum(np.maximum(lower, -upper), 0.0)
+    return np.where(distance <= width, 0.0, 0.5 * (lower + upper))
 
 
 @dataclass(frozen=True)
@@ -86,9 +113,9 @@ class QuadraticRows:
 
 
 class QuadraticSet(BoxPrior):
-    """Θ = {θ : lower ≤ θ ≤ upper, φ̃ᵀQ̂ᵢφ̃ ≤ 0 for every stored row i}, φ̃ = (θ/d, 1)."""
+    """Θ = {θ : lower ≤ θ ≤ upper, φ̃ᵀQ̂ᵢφ̃ ≤ 0 for every stored row i}, φ̃ = ((θ − o)/d, 1)."""
 
-    def __init__(self, lower, upper, *, scale=None, capacity: int = 256,
+    def __init__(self, lower, upper, *, scale=None, origin=None, capacity: int = 256,
                  kind_tol: float = KIND_TOL):
         lower = finite_vector(lower, "lower")
         upper = finite_vector(upper, "upper", length=lower.shape[0])
@@ -104,37 +131,62 @@ class QuadraticSet(BoxPrior):
         scale = finite_vector(scale, "scale", length=n)
         if np.any(scale <= 0):
             raise InvalidInputError(f"scale must be positive, got {scale.tolist()}")
+        origin = default_origin(lower, upper) if origin is None \
+            else finite_vector(origin, "origin", length=n)
+        if isinstance(kind_tol, bool) or not isinstance(kind_tol, int | float | np.integer
+                                                        | np.floating):
+            raise InvalidInputError(f"kind_tol must be a number in [0, 1), got {kind_tol!r}")
         kind_tol = float(kind_tol)
         if not (np.isfinite(kind_tol) and 0 <= kind_tol < 1):
             raise InvalidInputError(f"kind_tol must lie in [0, 1), got {kind_tol}")
-        self._lower, self._upper, self._scale = lower, upper, scale
+        self._lower, self._upper, self._scale, self._origin = lower, upper, scale, origin
         self._n = n
         self._n_prior = 0
         self._kind_tol = kind_tol
         k = n + 1
+        # φ = T φ̃ maps the stored coordinates back to (θ, 1)
+        self._T = np.zeros((k, k))
+        self._T[np.arange(n), np.arange(n)] = scale
+        self._T[:n, n] = origin
+        self._T[n, n] = 1.0
         self._rows = GrowableRows({"Q": ((k, k), float), "rho": ((), float),
                                    "kind": ((), np.int8), "t": ((), float),
                                    "tag": ((), np.int64)}, max(int(capacity), 16))
 
     @classmethod
-    def box(cls, lower, upper, *, scale=None, capacity: int = 256,
+    def box(cls, lower, upper, *, scale=None, origin=None, capacity: int = 256,
             kind_tol: float = KIND_TOL) -> QuadraticSet:
         """The prior Θ₀ = [lower, upper] (vectors, or scalars broadcast against each other)."""
+        lower_arr = np.atleast_1d(real_array(lower, "lower"))
+        upper_arr = np.atleast_1d(real_array(upper, "upper"))
         try:
-            lower_arr, upper_arr = np.broadcast_arrays(np.atleast_1d(np.asarray(lower, float)),
-                                                       np.atleast_1d(np.asarray(upper, float)))
-        except (TypeError, ValueError) as exc:
+            lower_arr, upper_arr = np.broadcast_arrays(lower_arr, upper_arr)
+        except ValueError as exc:
             raise InvalidInputError(
                 f"box lower and upper must be numeric vectors of one length (or scalars): {exc}"
             ) from exc
-        return cls(lower_arr.copy(), upper_arr.copy(), scale=scale, capacity=capacity,
-                   kind_tol=kind_tol)
+        return cls(lower_arr.copy(), upper_arr.copy(), scale=scale, origin=origin,
+                   capacity=capacity, kind_tol=kind_tol)
 
     # ------------------------------------------------------------------ properties
     @property
     def scale(self) -> np.ndarray:
-        """d: the coordinate scale (x = θ/d) in which rows are normalised and problems solved."""
+        """d: the coordinate scale (x = (θ − o)/d) in which rows are normalised and problems
+        solved."""
         return self._scale.copy()
+
+    @property
+    def origin(self) -> np.ndarray:
+        """o: the centre of the stored coordinates x = (θ − o)/d (see the module docstring)."""
+        return self._origin.copy()
+
+    def to_coordinates(self, theta) -> np.ndarray:
+        """x = (θ − o)/d for one point (n,) or many (..., n): the coordinates of the rows."""
+        return (np.asarray(theta, dtype=float) - self._origin) / self._scale
+
+    def from_coordinates(self, x) -> np.ndarray:
+        """θ = o + d·x, the inverse of ``to_coordinates``."""
+        return self._origin + self._scale * np.asarray(x, dtype=float)
 
     @property
     def n_constraints(self) -> int:
@@ -176,12 +228,7 @@ class QuadraticSet(BoxPrior):
 
     def _validate_quadratic(self, A, B, C):
         n = self._n
-        try:
-            A = np.asarray(A, dtype=float)
-            B = np.asarray(B, dtype=float)
-            C = np.asarray(C, dtype=float)
-        except (TypeError, ValueError) as exc:
-            raise InvalidInputError(f"A, B, C must be numeric: {exc}") from exc
+        A, B, C = real_array(A, "A"), real_array(B, "B"), real_array(C, "C")
         if A.ndim == 2:
             A = A[None]
         if A.ndim != 3 or A.shape[1:] != (n, n):
@@ -217,17 +264,48 @@ class QuadraticSet(BoxPrior):
     def _append(self, Q, kind, t, tag, prior: bool) -> slice:
         if prior and self._rows.m > self._n_prior:
             raise InvalidInputError("prior rows must be added before any data row")
-        d = np.append(self._scale, 1.0)
-        Q = Q * d[None, :, None] * d[None, None, :]
-        rho = np.sqrt(np.einsum("mij,mij->m", Q, Q))
-        rho = np.where(rho > 0, rho, 1.0)  # Q = 0 holds everywhere; keep it with ρ := 1
-        Q /= rho[:, None, None]
+        Q, rho = self._normalise(Q)
         kinds = np.full(Q.shape[0], _LINEAR, dtype=np.int8) if kind is not None \
             else self._classify(Q[:, :-1, :-1])
         sl = self._rows.append({"Q": Q, "rho": rho, "kind": kinds, "t": t, "tag": tag})
         if prior:
             self._n_prior = sl.stop
         return sl
+
+    def _normalise(self, Q: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(Q̂, ρ) of rows given in θ units: Q̂ = TᵀQT/ρ with ‖Q̂‖_F = 1.
+
+        Each row is first divided by the power of two of its largest entry, then again after
+        T is applied: both divisions are exact, so the norm is taken of entries of size
+        about 1 and neither overflows (1e200) nor underflows (1e-170). ρ is the product of the
+        three factors; a row whose transformed entries are not finite, or all underflow to
+        zero, or whose ρ leaves the floating-point range, is refused by its index.
+        """
+        zero = ~np.any(Q != 0, axis=(1, 2))
+        _, e_given = np.frexp(np.where(zero, 1.0, np.max(np.abs(Q), axis=(1, 2))))
+        Q = np.ldexp(Q, -e_given[:, None, None])
+        Q = np.einsum("ji,mjk,kl->mil", self._T, Q, self._T)
+        Q = 0.5 * (Q + Q.transpose(0, 2, 1))
+        with np.errstate(over="ignore", invalid="ignore"):
+            size = np.max(np.abs(Q), axis=(1, 2))
+        degenerate = ~zero & ~(np.isfinite(size) & (size > 0))
+        _, e_coord = np.frexp(np.where(degenerate | zero, 1.0, size))
+        Q = np.ldexp(Q, -e_coord[:, None, None])
+        norm = np.sqrt(np.einsum("mij,mij->m", Q, Q))
+        with np.errstate(over="ignore", under="ignore"):
+            rho = np.ldexp(norm, e_given + e_coord)
+        degenerate |= ~zero & ~(np.isfinite(rho) & (rho > 0))
+        if degenerate.any():
+            i = int(np.flatnonzero(degenerate)[0])
+            raise InvalidInputError(
+                f"row {i} of this update cannot be represented in the set's coordinates "
+                f"x = (θ − origin)/scale: after exact power-of-two scaling its entries or its "
+                f"norm leave the floating-point range (scale {self._scale.tolist()}); rescale "
+                "θ (a box of a more moderate size) or the row"
+            )
+        Q[~zero] /= norm[~zero, None, None]
+        rho[zero] = 1.0  # an exactly zero row holds everywhere; kept, with value 0
+        return Q, rho
 
     def _classify(self, A_scaled: np.ndarray) -> np.ndarray:
         eig = np.linalg.eigvalsh(A_scaled)
@@ -246,9 +324,7 @@ class QuadraticSet(BoxPrior):
 
     def forget_before(self, t: float) -> int:
         """Drop data rows stamped earlier than ``t`` (a sliding window). Returns how many."""
-        t = float(t)
-        if np.isnan(t):
-            raise InvalidInputError("forget_before needs a time, got NaN (±inf are allowed)")
+        t = time_value(t, "forget_before's t")
         p = self._n_prior
         keep = np.ones(self._rows.m, dtype=bool)
         keep[p:] = ~(self._rows.live("t")[p:] < t)
@@ -265,14 +341,14 @@ class QuadraticSet(BoxPrior):
 
     # ------------------------------------------------------------------ exact queries
     def _lift(self, theta: np.ndarray) -> np.ndarray:
-        return np.append(theta / self._scale, 1.0)
+        return np.append((theta - self._origin) / self._scale, 1.0)
 
     def _flat(self) -> np.ndarray:
         Q = self._rows.live("Q")
         return Q.reshape(Q.shape[0], (self._n + 1) ** 2)
 
     def values(self, theta) -> np.ndarray:
-        """Normalised value φ̃ᵀQ̂ᵢφ̃ of every stored row at θ (≤ 0 satisfied). Exact, O(n² m)."""
+        """Normalised value φ̃ᵀQ̂ᵢφ̃ of every stored row at θ (≤ 0 satisfied). O(n² m)."""
         theta = theta_vector(theta, self._n)
         phi = self._lift(theta)
         return self._flat() @ np.outer(phi, phi).ravel()
@@ -280,35 +356,85 @@ class QuadraticSet(BoxPrior):
     def worst_violation(self, theta, start: int = 0) -> tuple[float, int]:
         """Largest normalised value among rows ``start:`` and its row; (−inf, −1) if none.
 
-        The per-sample check: O(n² × new rows), no solver.
+        The per-sample check: O(n² × new rows), no solver. A NaN value (only from a NaN θ)
+        is reported as the worst, so it never passes for satisfied.
         """
+        if isinstance(start, bool) or not isinstance(start, int | np.integer) or start < 0:
+            raise InvalidInputError(f"start must be a non-negative integer row index, got "
+                                    f"{start!r}")
         m = self._rows.m
         if start >= m:
             return -np.inf, -1
         phi = self._lift(np.asarray(theta, dtype=float))
         Q = self._rows.live("Q")[start:]
         v = Q.reshape(Q.shape[0], -1) @ np.outer(phi, phi).ravel()
-        i = int(np.argmax(v))
-        return float(v[i]), start + i
+        i = int(np.argmax(v))  # np.argmax returns the first NaN, if any
+        return float(v[i]), int(start) + i
 
     def box_violation(self, theta) -> float:
-        """Largest box violation at θ in scaled units (θ/d); negative inside."""
+        """Largest box violation at θ in scaled units (θ/d); negative inside, NaN for NaN."""
         theta = np.asarray(theta, dtype=float)
-        return float(max(np.max((self._lower - theta) / self._scale),
-                         np.max((theta - self._upper) / self._scale)))
+        return float(np.max(np.concatenate([(self._lower - theta) / self._scale,
+                                            (theta - self._upper) / self._scale])))
 
     def max_violation(self, theta) -> float:
         """max(box violation, largest row value) at θ: ≤ 0 means θ is in the set."""
         worst, _ = self.worst_violation(theta)
-        return max(self.box_violation(theta), worst)
+        return float(np.max([self.box_violation(theta), worst]))  # NumPy: NaN propagates
+
+    def rounding_bound(self, theta) -> float:
+        """r(θ) = 2((n+1)² + 4)·eps·(1 + ‖x‖²), x = (θ − o)/d: a bound on |computed − exact|
+        of every stored row's normalised value at θ.
+
+        Derivation (eps = unit round-off · 2, ``np.finfo(float).eps``; k = n + 1, N = k²).
+        x_j = (θ_j − o_j)/d_j takes two roundings, so each computed φ̃_iφ̃_j carries a relative
+        error of at most 5 roundings. The value is a dot product of N terms Q̂_ij·φ̃_iφ̃_j,
+        whose floating-point sum errs by at most γ_N Σ|Q̂_ij||φ̃_iφ̃_j| (γ_N = N·eps/(1−N·eps)).
+        By Cauchy–Schwarz Σ|Q̂_ij||φ̃_iφ̃_j| ≤ ‖Q̂‖_F‖φ̃φ̃ᵀ‖_F = ‖φ̃‖² = 1 + ‖x‖² (‖Q̂‖_F = 1).
+        Together: |error| ≤ (N + 5)·eps·(1 + ‖x‖²) to first order; the factor 2 and the +4
+        cover the higher-order terms and the rounding of ‖Q̂‖_F itself. The bound is relative
+        to the rows as stored (the transformation TᵀQT/ρ of a given row rounds each entry once
+        more, and that is not included: see docs/engine.md, "Tolerance model").
+        """
+        x = (np.asarray(theta, dtype=float) - self._origin) / self._scale
+        k = self._n + 1
+        return float(2.0 * (k * k + 4) * _EPS * (1.0 + x @ x))
+
+    def certify(self, theta, tol: float = DEFAULT_TOL) -> Certificate:
+        """Check θ itself against every stored row and the box, with a rounding bound.
+
+        ``max_violation`` = max(0, max over rows of the computed value plus ``rounding_bound``,
+        max over box sides of the computed violation in units of d plus its rounding); it is a
+        proven upper bound on every stored row's value and on the box violation at θ.
+        ``certified`` ⇔ ``max_violation ≤ tol`` (normalised units). NaN anywhere (θ or a
+        row) gives ``certified=False`` and NaN. ``slack`` = −values at θ. O(n² m).
+        """
+        tol = tolerance(tol)
+        theta = real_array(theta, "theta")
+        if theta.shape != (self._n,):
+            raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
+        phi = self._lift(theta)
+        v = self._flat() @ np.outer(phi, phi).ravel()
+        row_bound = np.max(v, initial=-np.inf) + self.rounding_bound(theta)
+        # the box sides are compared in θ itself: a difference and a division, each exactly
+        # signed and at most one rounding off
+        box = np.concatenate([(self._lower - theta) / self._scale,
+                              (theta - self._upper) / self._scale])
+        box_bound = np.max(box + 2.0 * _EPS * np.abs(box))
+        worst = float(np.max([row_bound, box_bound, 0.0]))  # np.max propagates NaN
+        return Certificate(bool(worst <= tol), worst, -v)
 
     def contains(self, theta, tol: float = DEFAULT_TOL) -> bool:
-        """Whether θ satisfies the box and every stored row within ``tol`` (normalised)."""
+        """Whether θ satisfies the box and every stored row within ``tol`` (normalised units
+        for rows, units of d for the box), as computed. ``certify`` adds the rounding bound, so
+        a certified point is always contained."""
+        tol = tolerance(tol)
         theta = theta_vector(theta, self._n)
-        return self.max_violation(theta) <= tol
+        return bool(self.max_violation(theta) <= tol)
 
     def violations(self, theta, tol: float = 0.0) -> list[QuadraticViolation]:
         """Every violated row and box side at θ, worst (largest normalised value) first."""
+        tol = tolerance(tol)
         theta = theta_vector(theta, self._n)
         records: list[QuadraticViolation] = []
         for j in np.flatnonzero((self._lower - theta) / self._scale > tol):
@@ -319,7 +445,7 @@ class QuadraticSet(BoxPrior):
             records.append(QuadraticViolation(-1, float("nan"), -1, d, d / self._scale[j], int(j)))
         v = self.values(theta)
         rho, t, tag = self._rows.live("rho"), self._rows.live("t"), self._rows.live("tag")
-        for i in np.flatnonzero(v > tol):
+        for i in np.flatnonzero(~(v <= tol)):  # a NaN value is reported, not skipped
             records.append(QuadraticViolation(int(i), float(t[i]), int(tag[i]),
                                               float(v[i] * rho[i]), float(v[i])))
         records.sort(key=lambda r: -r.value)
@@ -327,8 +453,7 @@ class QuadraticSet(BoxPrior):
 
     def describe_row(self, i: int) -> tuple[float, int, float]:
         """(time stamp, tag, ρ) of row i; ρ · (normalised value) is the value in row units."""
-        if not 0 <= i < self._rows.m:
-            raise InvalidInputError(f"row {i} out of range 0..{self._rows.m - 1}")
+        i = row_index(i, self._rows.m)
         return (float(self._rows.live("t")[i]), int(self._rows.live("tag")[i]),
                 float(self._rows.live("rho")[i]))
 
@@ -337,13 +462,11 @@ class QuadraticSet(BoxPrior):
         return np.asarray(KINDS)[self._rows.live("kind")]
 
     def original(self, i: int) -> tuple[np.ndarray, np.ndarray, float]:
-        """(A, B, C) of row i in θ units, divided by ρ (the row as stored, unscaled)."""
-        if not 0 <= i < self._rows.m:
-            raise InvalidInputError(f"row {i} out of range 0..{self._rows.m - 1}")
-        Q = self._rows.live("Q")[i]
-        inv = 1.0 / self._scale
-        A = Q[:-1, :-1] * inv[:, None] * inv[None, :]
-        return A, -Q[:-1, -1] * inv, float(Q[-1, -1])
+        """(A, B, C) of row i in θ units, divided by ρ (the row as stored, back-transformed)."""
+        i = row_index(i, self._rows.m)
+        T_inv = np.linalg.inv(self._T)
+        Q = T_inv.T @ self._rows.live("Q")[i] @ T_inv
+        return Q[:-1, :-1], -Q[:-1, -1], float(Q[-1, -1])
 
     def rows(self) -> QuadraticRows:
         r = self._rows
@@ -355,7 +478,7 @@ class QuadraticSet(BoxPrior):
         return self._rows.live("Q"), self._rows.live("kind")
 
     def copy(self) -> QuadraticSet:
-        other = QuadraticSet(self._lower, self._upper, scale=self._scale,
+        other = QuadraticSet(self._lower, self._upper, scale=self._scale, origin=self._origin,
                              capacity=max(self._rows.m, 16), kind_tol=self._kind_tol)
         other._load_rows(self.rows(), self._n_prior)
         return other
@@ -371,16 +494,20 @@ class QuadraticSet(BoxPrior):
                       tol: float = DEFAULT_TOL) -> Solution:
         """The point of largest minimum normalised slack (SPEC §2.3), certified.
 
-        Convex rows: one convex problem (an SOCP), solved to global optimality by constraint
-        generation. Nonconvex rows: the convex–concave procedure from ``previous`` (then from
-        a few deterministic starts), each step a convex inner restriction. ``figure`` is the
-        certified minimum normalised slack at the returned θ (≥ 0: inside). Status
-        ``infeasible`` only when emptiness is proven (by the convex bound or the S-lemma
-        certificate of ``outer_bound``); otherwise a point not in the set is reported
-        ``optimal_inaccurate`` and uncertified.
+        Convex rows: one convex problem, solved to global optimality from any start by
+        constraint generation. Nonconvex rows: the convex–concave procedure from ``previous``
+        (then from a few deterministic starts), each step a convex inner restriction.
+        ``figure`` is the minimum normalised slack at the returned θ (≥ 0: inside), which is
+        certified by ``certify(θ, tol)``. Status ``infeasible`` only with a verified S-lemma
+        certificate (``outer_bound``, eigenvalue recomputed in NumPy); otherwise a point that
+        does not certify is ``optimal_inaccurate`` (``certified`` False) and no point at all
+        ``undecided``.
         """
         from ..select.quadratic import deepest_point
 
+        tol = tolerance(tol)
+        if previous is not None:
+            previous = theta_vector(previous, self._n)
         return deepest_point(self, solver=solver, previous=previous, working_set=working_set,
                              tol=tol)
 
@@ -389,11 +516,13 @@ class QuadraticSet(BoxPrior):
         """Nearest point (in scaled units θ/d) of the set to θ, certified; ``figure`` = that
         distance. With nonconvex rows: nearest point of a convex inner restriction, refined by
         the convex–concave procedure (a local answer). ``margin`` ≥ 0: nearest point with every
-        row tightened to v(θ) ≤ −margin·(1 + |θ/d|²), a margin on the rows' Rayleigh quotient
+        row tightened to v(θ) ≤ −margin·(1 + |x|²), a margin on the rows' Rayleigh quotient
         that is the same at every scale of θ (plain projection when no such point exists)."""
         from ..select.quadratic import project
 
-        return project(self, theta, solver=solver, tol=tol, margin=margin)
+        theta = theta_vector(theta, self._n)
+        return project(self, theta, solver=solver, tol=tolerance(tol),
+                       margin=tolerance(margin, "margin"))
 
     def outer_bound(self, solver=None, *, rows=None, box: bool = True):
         """A convex outer bound by the S-lemma (Shor SDP, cvxpy with ``solver`` "clarabel" or
@@ -407,10 +536,10 @@ class QuadraticSet(BoxPrior):
     def is_empty(self, solver=None, tol: float = DEFAULT_TOL) -> bool:
         """True when emptiness is proven; False when a certified point is found.
 
-        Raises SolverBackendError when neither happens (nonconvex rows, no point found and no
-        certificate): that is an open question, not an answer.
+        Raises SolverBackendError when neither happens (no certified point found and no
+        S-lemma certificate): that is an open question, not an answer.
         """
-        result = self.deepest_point(solver, tol=tol)
+        result = self.deepest_point(solver, tol=tolerance(tol))
         if result.status == "infeasible":
             return True
         if result.ok:
@@ -418,55 +547,86 @@ class QuadraticSet(BoxPrior):
         from ..errors import SolverBackendError
 
         raise SolverBackendError(
-            f"emptiness undecided ({result.status}: {result.message}); the convex–concave "
-            "procedure found no point and the S-lemma bound proves nothing"
+            f"emptiness undecided ({result.status}: {result.message}); no certified point was "
+            "found and the S-lemma bound proves nothing"
         )
 
     def prune(self, solver=None, *, tol: float = DEFAULT_TOL) -> int:
-        """Drop data rows that hold strictly on an outer box of the set; returns how many."""
+        """Drop data rows proven redundant by rows at least as new (so that no later
+        ``forget_before`` changes a membership answer); returns how many. See
+        ``select/quadratic_bounds.prune`` for the rule and its argument."""
         from ..select.quadratic_bounds import prune
 
-        return prune(self, solver=solver, tol=tol)
+        return prune(self, solver=solver, tol=tolerance(tol))
 
     # ------------------------------------------------------------------ persistence
     def save(self, path) -> None:
-        """Write an ``.npz`` file (NumPy arrays plus a JSON header; no pickle)."""
+        """Write an ``.npz`` file (NumPy arrays plus a JSON header; no pickle), format
+        version 2 (with the origin)."""
         rows = self.rows()
         header = {"format": _FORMAT, "version": _FORMAT_VERSION, "n": self._n,
                   "n_prior": self._n_prior, "kind_tol": self._kind_tol}
         with open(Path(path), "wb") as fh:
             np.savez(fh, header=np.array(json.dumps(header)), lower=self._lower,
-                     upper=self._upper, scale=self._scale, Q=rows.Q, rho=rows.rho,
-                     kind=rows.kind, t=rows.t, tag=rows.tag)
+                     upper=self._upper, scale=self._scale, origin=self._origin, Q=rows.Q,
+                     rho=rows.rho, kind=rows.kind, t=rows.t, tag=rows.tag)
 
     @classmethod
     def load(cls, path) -> QuadraticSet:
-        names = ("lower", "upper", "scale", "Q", "rho", "kind", "t", "tag")
-        try:
-            loaded = np.load(Path(path), allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InvalidInputError(f"{path}: not a saved QuadraticSet ({exc})") from exc
-        if not isinstance(loaded, np.lib.npyio.NpzFile):
-            raise InvalidInputError(f"{path}: not a saved QuadraticSet (not an .npz archive)")
-        try:
-            with loaded as data:
-                header = json.loads(str(data["header"]))
-                arrays = {k: data[k] for k in names}
-        except (OSError, KeyError, ValueError) as exc:
-            raise InvalidInputError(f"{path}: not a saved QuadraticSet ({exc})") from exc
-        if not isinstance(header, dict) or header.get("format") != _FORMAT \
-                or header.get("version") != _FORMAT_VERSION:
-            raise InvalidInputError(f"{path}: not a saved QuadraticSet version "
-                                    f"{_FORMAT_VERSION} (header {header!r:.80})")
-        n = int(header["n"])
+        """Read a file written by ``save`` (version 1 or 2), checking every field: a file
+        that is truncated, inconsistent or not normalised raises InvalidInputError naming the
+        field, and nothing of it is trusted before it is checked."""
+        arrays, header = _read_archive(path)
+        version = header["version"]
+        fail = _field_error(path)
+        n = header["n"]
+        k = n + 1
+        for name in ("lower", "upper", "scale") + (("origin",) if version >= 2 else ()):
+            arr = arrays[name]
+            if arr.dtype.kind != "f" or arr.shape != (n,) or not np.isfinite(arr).all():
+                raise fail(name, f"must be {n} finite floats, got {arr.dtype} {arr.shape}")
         Q = arrays["Q"]
-        if Q.ndim != 3 or Q.shape[1:] != (n + 1, n + 1):
-            raise InvalidInputError(f"{path}: stored matrices have shape {Q.shape}")
-        S = cls(arrays["lower"], arrays["upper"], scale=arrays["scale"],
-                capacity=max(Q.shape[0], 16), kind_tol=float(header["kind_tol"]))
-        S._load_rows(QuadraticRows(Q, arrays["rho"], arrays["kind"].astype(np.int8),
-                                   arrays["t"], arrays["tag"].astype(np.int64)),
-                     int(header["n_prior"]))
+        if Q.dtype.kind != "f" or Q.ndim != 3 or Q.shape[1:] != (k, k):
+            raise fail("Q", f"must be floats of shape (m, {k}, {k}), got {Q.dtype} {Q.shape}")
+        m = Q.shape[0]
+        for name, kinds in (("rho", "f"), ("kind", "iu"), ("t", "f"), ("tag", "iu")):
+            arr = arrays[name]
+            if arr.dtype.kind not in kinds or arr.shape != (m,):
+                expected = "floats" if kinds == "f" else "integers"
+                raise fail(name, f"must be {m} {expected} (one per row), got {arr.dtype} "
+                                 f"{arr.shape}")
+        if not 0 <= header["n_prior"] <= m:
+            raise fail("n_prior", f"must lie in 0..{m} (the row count), got {header['n_prior']}")
+        if not np.isfinite(Q).all():
+            raise fail("Q", f"holds NaN or inf in rows "
+                            f"{np.flatnonzero(~np.isfinite(Q).all(axis=(1, 2)))[:5].tolist()}")
+        # version 1 scaled the two triangles in different orders: symmetric up to round-off
+        asymmetric = np.max(np.abs(Q - Q.transpose(0, 2, 1)), axis=(1, 2), initial=0.0) \
+            > 4.0 * _EPS * np.max(np.abs(Q), axis=(1, 2), initial=0.0)
+        if asymmetric.any():
+            raise fail("Q", f"is not symmetric in rows {np.flatnonzero(asymmetric)[:5].tolist()}")
+        norm = np.sqrt(np.einsum("mij,mij->m", Q, Q))
+        zero = ~np.any(Q != 0, axis=(1, 2))
+        bad = ~zero & (np.abs(norm - 1.0) > 4.0 * k * k * _EPS)
+        if bad.any():
+            raise fail("Q", f"rows {np.flatnonzero(bad)[:5].tolist()} are not normalised "
+                            "(Frobenius norm 1 up to round-off)")
+        rho = arrays["rho"]
+        if not (np.isfinite(rho).all() and np.all(rho > 0)):
+            raise fail("rho", "must be finite and positive in every row")
+        kind = arrays["kind"]
+        if np.any((kind < 0) | (kind >= len(KINDS))):
+            raise fail("kind", f"must lie in 0..{len(KINDS) - 1} ({', '.join(KINDS)})")
+        if np.isinf(arrays["t"]).any():
+            raise fail("t", "time stamps must be finite or NaN (unstamped)")
+        try:
+            S = cls(arrays["lower"], arrays["upper"], scale=arrays["scale"],
+                    origin=arrays["origin"] if version >= 2 else np.zeros(n),
+                    capacity=max(m, 16), kind_tol=header["kind_tol"])
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{path}: box, scale, origin or kind_tol: {exc}") from exc
+        S._load_rows(QuadraticRows(Q, rho, kind.astype(np.int8), arrays["t"],
+                                   arrays["tag"].astype(np.int64)), header["n_prior"])
         return S
 
     def __repr__(self) -> str:
@@ -474,3 +634,71 @@ class QuadraticSet(BoxPrior):
                   for i, k in enumerate(KINDS)}
         return (f"QuadraticSet(n={self._n}, rows={self._rows.m}, prior_rows={self._n_prior}, "
                 + ", ".join(f"{k}={v}" for k, v in counts.items()) + ")")
+
+
+_ARRAYS = ("lower", "upper", "scale", "Q", "rho", "kind", "t", "tag")
+_HEADER = {"format": str, "version": int, "n": int, "n_prior": int, "kind_tol": float}
+
+
+def _field_error(path):
+    def fail(name, problem):
+        return InvalidInputError(f"{path}: not a valid saved QuadraticSet: field {name!r} "
+                                 f"{problem}")
+    return fail
+
+
+def _read_archive(path) -> tuple[dict[str, np.ndarray], dict]:
+    """The arrays and the checked header of a saved file (see ``QuadraticSet.load``)."""
+    import zipfile
+
+    fail = _field_error(path)
+    try:
+        loaded = np.load(Path(path), allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InvalidInputError(f"{path}: not a saved QuadraticSet ({exc})") from exc
+    if not isinstance(loaded, np.lib.npyio.NpzFile):
+        raise InvalidInputError(f"{path}: not a saved QuadraticSet (not an .npz archive)")
+    try:
+        with loaded as data:
+            stored = set(data.files)
+            if "header" not in stored:
+                raise fail("header", "is missing")
+            raw_header = data["header"]
+            if raw_header.dtype.kind != "U" or raw_header.shape != ():
+                raise fail("header", "must be one JSON string")
+            header = json.loads(str(raw_header))
+            version = header.get("version") if isinstance(header, dict) else None
+            if version not in (1, _FORMAT_VERSION):
+                raise fail("version", f"must be 1 or {_FORMAT_VERSION}, got {version!r:.40}")
+            names = _ARRAYS + (("origin",) if version == 2 else ())
+            missing = [k for k in names if k not in stored]
+            if missing:
+                raise fail(missing[0], "is missing")
+            extra = sorted(stored - set(names) - {"header"})
+            if extra:
+                raise fail(extra[0], "is not a field of this format")
+            arrays = {k: data[k] for k in names}
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"{path}: not a saved QuadraticSet (truncated or corrupt: "
+                                f"{exc})") from exc
+    if not isinstance(header, dict):
+        raise fail("header", f"must be a JSON object, got {header!r:.80}")
+    unknown = sorted(set(header) - set(_HEADER))
+    if unknown:
+        raise fail(unknown[0], "is not a header key of this format")
+    for key, kind in _HEADER.items():
+        if key not in header:
+            raise fail(key, "is missing from the header")
+        value = header[key]
+        ok = isinstance(value, kind) and not isinstance(value, bool)
+        if kind is float:
+            ok = isinstance(value, int | float) and not isinstance(value, bool)
+        if not ok:
+            raise fail(key, f"must be a JSON {kind.__name__}, got {value!r:.40}")
+    if header["format"] != _FORMAT:
+        raise fail("format", f"must be {_FORMAT!r}, got {header['format']!r:.80}")
+    if header["n"] < 1:
+        raise fail("n", f"must be a positive dimension, got {header['n']}")
+    return arrays, header
