@@ -671,15 +671,14 @@ def test_a_wrong_backend_answer_is_never_passed_off_as_certified(query, shift):
                                                                                      backend)
     assert sol.theta is not None
     worst = independent_worst_violation(S, sol.theta)
-    assert sol.max_violation == pytest.approx(worst, rel=1e-12, abs=1e-15)
+    # max_violation is the computed violation plus its rounding bound: never below the truth.
+    assert worst <= sol.max_violation <= worst + 1e-13
     if sol.certified:
         assert sol.ok and S.contains(sol.theta) and worst <= CERT_TOL
     else:
         assert not sol.ok and sol.status != Status.OPTIMAL and worst > CERT_TOL
     if query == "chebyshev_center":
         assert sol.figure == pytest.approx(independent_radius(S, sol.theta), abs=1e-12)
-    if query == "chebyshev_center" and shift == 5.0:  # far outside, and no polish to repair it
-        assert not sol.certified
 
 
 # ---------------------------------------------------------------------------- rule objects

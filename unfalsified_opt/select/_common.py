@@ -6,7 +6,8 @@ import functools
 
 import numpy as np
 
-from ..errors import UnknownSolverError
+from .._validate import tolerance
+from ..errors import InvalidInputError, UnknownSolverError
 from ..solvers import Backend, get_backend
 
 
@@ -48,3 +49,45 @@ def scale_of(slacks: np.ndarray, span: np.ndarray) -> float:
     width = float(np.max(span)) if span.size else 1.0
     sigma = float(np.max(np.abs(slacks))) if slacks.size else 0.5 * width
     return max(sigma, 1e-6 * width, 1e-12)
+
+
+def row_hint(working_set) -> np.ndarray | None:
+    """A working-set hint as row indices (stale indices are dropped later, not refused here)."""
+    if working_set is None:
+        return None
+    try:
+        hint = np.asarray(working_set)
+    except (TypeError, ValueError) as exc:
+        raise InvalidInputError(f"working_set must be an array of row indices: {exc}") from exc
+    if hint.size == 0:
+        return np.zeros(0, dtype=np.int64)
+    if hint.ndim != 1 or hint.dtype.kind not in "iu":
+        raise InvalidInputError(
+            "working_set must be a 1-D array of integer row indices (the working_set of an "
+            f"earlier Solution), got {working_set!r:.60}")
+    return hint.astype(np.int64)
+
+
+def fraction(value, name: str) -> float:
+    """A real number in [0, 1]."""
+    value = tolerance(value, name)
+    if value > 1.0:
+        raise InvalidInputError(f"{name} must lie in [0, 1], got {value!r}")
+    return value
+
+
+def retry_backends(backend: Backend) -> list[Backend]:
+    """The backends to ask again when ``backend`` gave neither a certified point nor a proof of
+    emptiness: for a fallback chain (the default), its later members alone and then HiGHS (a
+    chain stops at its first member's "infeasible", which is a claim, not a proof). A backend
+    chosen by the caller is not second-guessed."""
+    from ..solvers import available_solvers
+    from ..solvers.fallback import FallbackChain
+
+    if not isinstance(backend, FallbackChain):
+        return []
+    later = list(backend.backends[1:])
+    names = {b.name for b in backend.backends}
+    if "highs" not in names and "highs" in available_solvers():
+        later.append(get_backend("highs"))
+    return later

@@ -15,6 +15,10 @@ the answer is the same as without it.
 The loop stops when the check adds no new row: either nothing is violated (converged), or only
 rows already in the working set are, which means the backend's own tolerance is the limit
 (reported as inaccurate rather than looping forever).
+
+``Outcome.x`` is only ever a point whose violation of every stored row was evaluated: a round
+whose answer is not checked (the trust region was enlarged) does not replace it, so a failure
+in the next round hands back the last checked point or none, never an unchecked one.
 """
 
 from __future__ import annotations
@@ -50,7 +54,9 @@ class Outcome:
     A: np.ndarray | None = None
     b: np.ndarray | None = None
     duals: np.ndarray | None = None
-    """The last subproblem (fixed rows first, right-hand sides unclipped) and its multipliers."""
+    """The last subproblem that reported multipliers (fixed rows first, right-hand sides
+    unclipped), its multipliers, and the stored rows behind its non-fixed rows."""
+    duals_rows: np.ndarray | None = None
 
 
 def answered_by(*outcomes: Outcome) -> str:
@@ -123,25 +129,26 @@ def solve(
         out.iterations += raw.iterations
         out.status = raw.status
         out.working_set = ws
+        if raw.duals is not None:
+            out.A, out.b, out.duals, out.duals_rows = A, b_true, raw.duals, ws  # b_true: real rows
         if tighten and not raw.status.has_solution:
             out.status = Status.OPTIMAL_INACCURATE  # the refinement, not the problem, failed:
-            return out  # keep the previous round's point (the callers' checks refer to it)
+            return out  # keep the last checked point (the callers certify it themselves)
         if raw.status == Status.INFEASIBLE and np.any(clipped):
             trust *= 100.0  # the trust region, not the problem, may exclude every point
             continue
         if not raw.status.has_solution:
             out.x = None
             return out
-        out.x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
-        out.objective = raw.objective
-        out.A, out.b, out.duals = A, b_true, raw.duals  # b_true: dual bounds need the real rows
-        if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ out.x
+        x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
+        if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ x
                                       <= 1e-6 * trust):
             trust *= 100.0
             if warm_capable:
                 warm = _warm_start(raw, n_fixed, ws, ws)
             continue
-        v = violation(out.x)
+        out.x, out.objective = x, raw.objective
+        v = violation(x)
         violated = np.flatnonzero(v > tol)
         if violated.size == 0:
             out.converged = True

@@ -1,27 +1,45 @@
 """Certified Chebyshev centre of a HalfspaceSet (SPEC §2.3, corrected eq. 3.120–3.123).
 
-Stage 1 (LP): max δ s.t. ĝᵢᵀθ + κᵢδ ≤ ĥᵢ for the stored rows and the box, δ free. δ* < 0 proves
-the set empty. Stage 2 (QP, tie-break): min ‖θ − θ_prev‖² s.t. every row keeps slack
+Stage 1 (LP): max δ s.t. ĝᵢᵀθ + κᵢδ ≤ ĥᵢ for the stored rows and the box, δ free (always
+feasible). Stage 2 (QP, tie-break): min ‖θ − θ_prev‖² s.t. every row keeps slack
 β·δ*: among the points at least β as deep as the centre, the one closest to the controller in the
 loop. With β = 1 − 10⁻³ (the default) this breaks ties between equally good centres so the
 controller does not jump; a smaller β gives a "deep projection" between the Chebyshev centre
 (β → 1) and the plain projection (β → 0). Both stages run by constraint generation
 in shifted, scaled coordinates θ = θ_c + σu (θ_c the previous point, σ the size of the slacks
-there), which keeps the small problems well conditioned. The returned radius is recomputed from
-all rows at the returned point.
+there), which keeps the small problems well conditioned.
+
+The point returned is certified by ``S.certify`` on that very point (the tie-broken one, or the
+stage-1 centre if the tie-broken one does not certify), and the radius is recomputed from that
+check's slacks. "infeasible" is returned only with a proof (``emptiness.prove_empty``; the figure
+is then −bound, a negative upper bound on the signed radius). A backend's "infeasible", or
+δ* < −tol, without a proof is a claim: the next backend of a fallback chain is asked (then
+HiGHS), and if none gives a certified point or a proof the answer is ``undecided``.
 """
 
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import theta_vector
+from .._validate import theta_vector, tolerance
 from ..errors import InvalidInputError
+from ..sets.halfspace import DEFAULT_TOL, Certificate
 from ..solution import Solution, Status
 from . import _working_set as ws
-from ._common import box_rows, lp_backend, qp_backend, resolve_backend, scale_of
+from ._common import (
+    box_rows,
+    fraction,
+    lp_backend,
+    qp_backend,
+    resolve_backend,
+    retry_backends,
+    row_hint,
+    scale_of,
+)
+from .emptiness import EmptinessProof, prove_empty
 
 TIE_BREAK_DEPTH = 1.0 - 1e-3
 """β: the tie-broken centre keeps at least this fraction of the maximal radius."""
@@ -29,30 +47,68 @@ TIE_BREAK_DEPTH = 1.0 - 1e-3
 
 def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_break=True,
                      depth_fraction=TIE_BREAK_DEPTH, strategy="working_set",
-                     tol=1e-8) -> Solution:
+                     tol=DEFAULT_TOL) -> Solution:
     started = time.perf_counter()
-    if strategy not in ("working_set", "full"):
+    if not isinstance(strategy, str) or strategy not in ("working_set", "full"):
         raise InvalidInputError(f"unknown strategy {strategy!r}; use 'working_set' or 'full'")
-    if not 0.0 <= depth_fraction <= 1.0:
-        raise InvalidInputError(f"depth_fraction must lie in [0, 1], got {depth_fraction}")
+    if not isinstance(tie_break, bool | np.bool_):
+        raise InvalidInputError(f"tie_break must be True or False, got {tie_break!r}")
+    depth_fraction = fraction(depth_fraction, "depth_fraction")
+    tol = tolerance(tol)
+    hint = row_hint(working_set)
+    centre = None if previous is None else theta_vector(previous, S.n)
     backend = resolve_backend(solver)
+    outcomes: list[ws.Outcome] = []
+    failure = None
+    claims = []
+    for candidate in [backend, *retry_backends(backend)]:
+        attempt = _attempt(S, candidate, centre, hint, tie_break, depth_fraction, strategy, tol)
+        outcomes.extend(attempt.outcomes)
+        if attempt.certificate is not None or attempt.proof is not None:
+            return _finish(S, attempt, outcomes, started)
+        if attempt.claimed_empty:
+            claims.append(ws.answered_by(*attempt.outcomes))
+        failure = failure or attempt
+    if claims:
+        return _result(Status.UNDECIDED, None, float("nan"), outcomes, failure.working_set,
+                       started, message=f"{', '.join(claims)} claimed the set empty but no "
+                       "emptiness proof was found, nor a certified point: emptiness is undecided")
+    if failure.theta is not None:
+        return _result(Status.OPTIMAL_INACCURATE, failure.theta, failure.radius, outcomes,
+                       failure.working_set, started, max_violation=failure.max_violation,
+                       message=f"{ws.answered_by(*outcomes)}: the point does not certify")
+    return _result(failure.status, None, float("nan"), outcomes, failure.working_set, started,
+                   message=f"{ws.answered_by(*outcomes)} returned {failure.status}")
+
+
+@dataclass
+class _Attempt:
+    """One backend's try: a certified point, a proof of emptiness, or neither."""
+
+    outcomes: list
+    status: Status
+    working_set: np.ndarray
+    theta: np.ndarray | None = None
+    certificate: Certificate | None = None
+    radius: float = float("nan")
+    max_violation: float = float("nan")
+    proof: EmptinessProof | None = None
+    claimed_empty: bool = False
+
+
+def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, tol) -> _Attempt:
     rows = S._arrays()
     n, m = S.n, rows.G.shape[0]
     lower, upper = S.lower, S.upper
-    centre = 0.5 * (lower + upper) if previous is None else theta_vector(previous, n)
+    tol_abs = tol * S.length_scale
+    centre = 0.5 * (lower + upper) if previous is None else previous
     slack_c = rows.h - rows.G @ centre
-    if strategy == "full":
-        start_ws = np.arange(m)
-    else:
-        start_ws = ws.initial_working_set(slack_c, working_set)
+    start_ws = np.arange(m) if strategy == "full" else ws.initial_working_set(slack_c, hint)
     sigma = scale_of(slack_c[start_ws], upper - lower)
     box_A, box_b = box_rows(centre, lower, upper, sigma)
-    last = {}
 
     def stage1_violation(x):
-        theta = centre + sigma * x[:n]
-        last["slack"] = rows.h - rows.G @ theta
-        return rows.kappa * (sigma * x[n]) - last["slack"]
+        return rows.kappa * (sigma * x[n]) - (rows.h - rows.G @ (centre + sigma * x[:n]))
 
     q1 = np.zeros(n + 1)
     q1[n] = -1.0
@@ -61,62 +117,74 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
         fixed_A=np.hstack([box_A, np.ones((2 * n, 1))]), fixed_b=box_b,
         rows_A=lambda idx: np.hstack([rows.G[idx], rows.kappa[idx, None]]),
         rows_b=lambda idx: slack_c[idx] / sigma,
-        violation=stage1_violation, working_set=start_ws, tol=tol, rhs_scale=1.0 / sigma,
+        violation=stage1_violation, working_set=start_ws, tol=tol_abs, rhs_scale=1.0 / sigma,
     )
-    timing = [out1]
-    if out1.status == Status.INFEASIBLE or (out1.x is not None and sigma * out1.x[n] < -tol):
-        bound = -np.inf if out1.x is None else float(sigma * out1.x[n])
-        return _result(Status.INFEASIBLE, None, bound, timing, out1.working_set, started,
-                       message="the set is empty")
-    if out1.x is None:
-        return _result(out1.status, None, float("nan"), timing, out1.working_set, started,
-                       message=f"{ws.answered_by(out1)} returned {out1.status}")
-    theta = centre + sigma * out1.x[:n]
-    slack = last["slack"]
-    delta_star = float(sigma * out1.x[n])
-    final_ws = out1.working_set
-    status = out1.status
-
-    if tie_break and delta_star > tol:
+    outcomes = [out1]
+    points = []  # (θ, status, working set), most preferred first
+    theta1 = None if out1.x is None else centre + sigma * out1.x[:n]
+    delta_star = float("nan") if out1.x is None else float(sigma * out1.x[n])
+    if theta1 is not None and tie_break and delta_star > tol_abs:
         qp = qp_backend(backend)
         delta2 = depth_fraction * delta_star
         box2_A, box2_b = box_rows(centre, lower + delta2, upper - delta2, sigma)
-        last2 = {}
 
         def stage2_violation(u):
-            last2["theta"] = centre + sigma * u
-            last2["slack"] = rows.h - rows.G @ last2["theta"]
-            return rows.kappa * delta2 - last2["slack"]
+            return rows.kappa * delta2 - (rows.h - rows.G @ (centre + sigma * u))
 
         out2 = ws.solve(
             qp, q=np.zeros(n), P=np.eye(n), fixed_A=box2_A, fixed_b=box2_b,
             rows_A=lambda idx: rows.G[idx],
             rows_b=lambda idx: (slack_c[idx] - rows.kappa[idx] * delta2) / sigma,
-            violation=stage2_violation, working_set=final_ws, tol=tol,
+            violation=stage2_violation, working_set=out1.working_set, tol=tol_abs,
             rhs_scale=1.0 / sigma,
         )
-        timing.append(out2)
+        outcomes.append(out2)
         if out2.x is not None and out2.status.has_solution:
-            theta, slack = last2["theta"], last2["slack"]
-            final_ws = out2.working_set
-            if out2.status != Status.OPTIMAL:
-                status = Status.OPTIMAL_INACCURATE
+            worse = out2.status != Status.OPTIMAL or out1.status != Status.OPTIMAL
+            points.append((centre + sigma * out2.x,
+                           Status.OPTIMAL_INACCURATE if worse else Status.OPTIMAL,
+                           out2.working_set))
+    if theta1 is not None:
+        points.append((theta1, Status.OPTIMAL if out1.status == Status.OPTIMAL
+                       else Status.OPTIMAL_INACCURATE, out1.working_set))
+    first = None
+    for theta, status, final_ws in points:
+        certificate = S.certify(theta, tol)
+        radius = radius_at(theta, certificate.slack, rows.kappa, lower, upper)
+        attempt = _Attempt(outcomes, status, final_ws, theta, None, radius,
+                           certificate.max_violation)
+        if certificate.certified:
+            attempt.certificate = certificate
+            return attempt
+        first = first or attempt
+    claimed = out1.status == Status.INFEASIBLE or delta_star < -tol_abs
+    proof = prove_empty(S, backend, tol=tol)
+    if proof.outcome is not None:
+        outcomes.append(proof.outcome)
+    if proof.empty:
+        return _Attempt(outcomes, Status.INFEASIBLE, out1.working_set, proof=proof)
+    if first is not None and not claimed:
+        return first
+    return _Attempt(outcomes, out1.status, out1.working_set, claimed_empty=claimed)
 
-    radius, violation = certified_radius(theta, slack, rows.kappa, lower, upper)
-    certified = violation <= tol
-    if not certified:
-        status = Status.OPTIMAL_INACCURATE
-    return _result(status, theta, radius, timing, ws.trim(final_ws, slack), started,
-                   certified=certified, max_violation=violation)
+
+def radius_at(theta, slack, kappa, lower, upper) -> float:
+    """The signed radius at θ: the least distance to a box side or a directional row's boundary
+    (np.min propagates NaN, where Python's min would skip it)."""
+    box = np.minimum(theta - lower, upper - theta)
+    return float(np.min(np.concatenate([box, slack[kappa > 0]])))
 
 
-def certified_radius(theta, slack, kappa, lower, upper) -> tuple[float, float]:
-    """(radius, worst violation) at θ from the slack of every row and the box."""
-    box_slack = min(float(np.min(theta - lower)), float(np.min(upper - theta)))
-    directional = slack[kappa > 0]
-    radius = min(box_slack, float(np.min(directional)) if directional.size else np.inf)
-    worst = max(-radius, float(-np.min(slack)) if slack.size else -np.inf, 0.0)
-    return radius, worst
+def _finish(S, attempt: _Attempt, outcomes, started) -> Solution:
+    if attempt.proof is not None:
+        bound = attempt.proof.bound
+        return _result(Status.INFEASIBLE, None, -bound, outcomes, attempt.working_set, started,
+                       message="the set is empty: every point violates a row or the box by at "
+                       f"least {bound:.3g} (LP-dual proof)")
+    certificate = attempt.certificate
+    return _result(attempt.status, attempt.theta, attempt.radius, outcomes,
+                   ws.trim(attempt.working_set, certificate.slack), started, certified=True,
+                   max_violation=certificate.max_violation)
 
 
 def _result(status, theta, figure, outcomes, working_set, started, *, certified=False,
