@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from fractions import Fraction
 
 import numpy as np
 import pytest
@@ -20,11 +21,13 @@ from unfalsified_opt.plants.two_link_arm import (
     slotine_li_regressor,
 )
 from unfalsified_opt.scenarios.robot_arm import (
+    SELECTION_KINDS,
     ArmCase,
     case_metrics,
     inertia_prior_rows,
     simulate_case,
 )
+from unfalsified_opt.sets.halfspace import DEFAULT_TOL
 
 
 def test_physical_parameters_give_the_specified_theta():
@@ -136,3 +139,69 @@ def test_literal_algorithm_loses_tracking_with_actuator_lag():
     remedied = case_metrics(simulate_case(default, ArmCase("unfalsified", 20.0)), default)
     assert not literal["bounded"] or max(literal["rms_error_rad"]) > 0.3
     assert remedied["bounded"] and max(remedied["rms_error_rad"]) < 0.15
+
+
+def exact_worst_violation(S, theta) -> Fraction:
+    """max over the stored rows and the box of the violation at θ, in exact rational
+    arithmetic on the stored floats (ĝᵀθ − (ĉ + level·ŵ), lower − θ, θ − upper): it shares
+    no floating-point evaluation with the set."""
+    rows = S.rows()
+    x = [Fraction(float(v)) for v in theta]
+    level = Fraction(float(S.level))
+    worst = max(max(Fraction(float(lo)) - xi, xi - Fraction(float(hi)))
+                for xi, lo, hi in zip(x, S.lower, S.upper, strict=True))
+    for g, c, w in zip(rows.G.tolist(), rows.c.tolist(), rows.w.tolist(), strict=True):
+        value = sum(Fraction(gj) * xj for gj, xj in zip(g, x, strict=True))
+        worst = max(worst, value - Fraction(c) - level * Fraction(w))
+    return worst
+
+
+class ExactlyCheckedRule:
+    """Wraps the scenario's rule: after every selection that hands out a point, θ is checked
+    against every row the set stores at that moment, at its current level, and the box."""
+
+    def __init__(self, rule):
+        self.inner, self.name, self.solver = rule, rule.name, rule.solver
+        self.checked = []  # (rows, θ, exact worst violation, θ-units allowance)
+
+    def select(self, S, previous, hint):
+        sol = self.inner.select(S, previous, hint)
+        if sol.ok:
+            allowance = DEFAULT_TOL * 0.5 * float(np.max(S.upper - S.lower))
+            self.checked.append((S.n_constraints, np.array(sol.theta, dtype=float),
+                                 exact_worst_violation(S, sol.theta), allowance))
+        return sol
+
+
+@pytest.mark.parametrize("bandwidth", [math.inf, 20.0])
+def test_every_selected_theta_satisfies_every_stored_row_exactly(bandwidth):
+    """Not only the reported status: at every event the θ handed to the loop is checked
+    against the set's rows by exact rational arithmetic (the 20 Hz run also selects at
+    relaxed levels after empty sets)."""
+    config = short_config(0.3)
+    wrapped = []
+    result = simulate_case(config, ArmCase("unfalsified", bandwidth),
+                           wrap_rule=lambda rule: wrapped.append(ExactlyCheckedRule(rule))
+                           or wrapped[-1])
+    (rule,) = wrapped
+    selections = [e for e in result.events if e.kind in SELECTION_KINDS]
+    assert len(selections) >= 3 and len(rule.checked) == len(selections)
+    for event, (rows, theta, worst, allowance) in zip(selections, rule.checked, strict=True):
+        assert event.n_constraints == rows and np.array_equal(event.theta, theta)
+        assert worst <= Fraction(allowance), (event.t, event.kind, float(worst))
+    if bandwidth == 20.0:
+        assert any(e.kind == "relax" for e in selections)
+
+
+def test_the_exact_oracle_sees_a_violation_a_rounding_error_wide():
+    from unfalsified_opt import HalfspaceSet
+
+    S = HalfspaceSet.box([-1.0, -1.0], [1.0, 1.0])
+    S.add_slabs([[1.0, 2.0]], [0.1], 0.3)  # |θ₁ + 2θ₂ − 0.1| ≤ 0.3, stored normalised
+    g = S.rows().G[0]
+    edge = np.array([0.4, 0.0])  # on the boundary θ₁ + 2θ₂ = 0.4
+    assert abs(exact_worst_violation(S, edge)) < 1e-15
+    assert exact_worst_violation(S, edge + 1e-12 * g) > 0
+    assert exact_worst_violation(S, [-1.0 - 1e-15, 0.5]) > 0  # inside the slab, outside the box
+    S.set_level(2.0)
+    assert exact_worst_violation(S, edge + 1e-12 * g) < 0
