@@ -7,7 +7,10 @@ from typing import Protocol
 
 import numpy as np
 
+from .._validate import tolerance
+from ..errors import InvalidInputError
 from ..solution import Solution
+from ._common import fraction, resolve_backend
 
 
 class SelectionRule(Protocol):
@@ -26,6 +29,11 @@ class ChebyshevRule:
     strategy: str = "working_set"
     name: str = "chebyshev"
 
+    def __post_init__(self):
+        if not isinstance(self.strategy, str) or self.strategy not in ("working_set", "full"):
+            raise InvalidInputError(
+                f"unknown strategy {self.strategy!r}; use 'working_set' or 'full'")
+
     def select(self, S, previous, hint) -> Solution:
         return S.chebyshev_center(self.solver, previous=previous, working_set=hint,
                                   tie_break=self.tie_break, strategy=self.strategy)
@@ -42,6 +50,9 @@ class DeepProjectionRule:
     depth: float = 0.5
     name: str = "deep_projection"
 
+    def __post_init__(self):
+        fraction(self.depth, "depth")
+
     def select(self, S, previous, hint) -> Solution:
         return S.chebyshev_center(self.solver, previous=previous, working_set=hint,
                                   tie_break=True, depth_fraction=self.depth)
@@ -54,6 +65,9 @@ class ProjectionRule:
     solver: object = None  # a backend name, instance, or None for the default chain
     margin: float = 1e-7
     name: str = "projection"
+
+    def __post_init__(self):
+        tolerance(self.margin, "margin")
 
     def select(self, S, previous, hint) -> Solution:
         return S.project(previous, self.solver, margin=self.margin)
@@ -98,9 +112,6 @@ def make_rule(name: str, solver=None, **options) -> SelectionRule:
 
     For polytope rules the backend is resolved here, once, so that events do not pay for
     building it (and the first event does not pay for importing it)."""
-    from ..errors import InvalidInputError
-    from ._common import resolve_backend
-
     if name not in RULES:
         raise InvalidInputError(f"unknown selection rule {name!r}; choose from {sorted(RULES)}")
     if name in _QUADRATIC_RULES:

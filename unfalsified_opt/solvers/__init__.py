@@ -39,8 +39,14 @@ def get_backend(name: str | None = None) -> Backend:
     if name is None:
         from .fallback import FallbackChain
 
-        return FallbackChain([get_backend(n) for n in DEFAULT_CHAIN
-                              if importlib.util.find_spec(_REGISTRY[n][2]) is not None])
+        installed = [n for n in DEFAULT_CHAIN if importlib.util.find_spec(_REGISTRY[n][2])]
+        if not installed:
+            packages = " ".join(_REGISTRY[n][2] for n in DEFAULT_CHAIN)
+            raise UnknownSolverError(
+                f"the default solver chain needs {' or '.join(DEFAULT_CHAIN)}, and neither is "
+                f"installed: pip install {packages}; available: "
+                f"{', '.join(available_solvers()) or 'none'} (pass solver=NAME to use one)")
+        return FallbackChain([get_backend(n) for n in installed])
     routed = None
     if isinstance(name, str) and name.startswith("cvxpy:"):
         name, routed = "cvxpy", name.partition(":")[2]

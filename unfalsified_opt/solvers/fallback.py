@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import dataclasses
 
+from ..errors import UnknownSolverError
 from ..solution import Status
 from .base import Backend, ConvexProblem, RawResult, WarmStart, accepts_warm_start
 
@@ -22,7 +23,11 @@ _DEFINITE = (Status.OPTIMAL, Status.INFEASIBLE, Status.UNBOUNDED)
 class FallbackChain:
     def __init__(self, backends: list[Backend]):
         if not backends:
-            raise ValueError("a fallback chain needs at least one backend")
+            from . import available_solvers
+
+            raise UnknownSolverError(
+                "a fallback chain needs at least one backend; available: "
+                f"{', '.join(available_solvers()) or 'none (pip install daqp clarabel)'}")
         self.backends = list(backends)
         self.name = "→".join(b.name for b in self.backends)
         self.capabilities = frozenset.union(*(b.capabilities for b in self.backends))
