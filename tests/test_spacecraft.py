@@ -74,10 +74,69 @@ def test_design_nominal_meets_the_spec_on_the_nominal_plant_but_not_on_the_true_
         assert check["stable"] and check["peak_e"] > 1.0
 
 
-def test_nominal_theta_is_the_documented_design_for_the_nominal_mode():
+def independent_nominal_design(config: dict, n: int = 60):
+    """The design rule of docs/spacecraft.md, written from the physics and not from the
+    package's plant code: on the n × n log grid θ₁ ∈ [0.01, 10^0.5], θ₂ ∈ [1, 100] inside Θ₀
+    (θ₁ ≥ 1/U, θ₂ ≤ bound·J/dt·θ₁), the stable PD (C_p = 1/θ₁, C_d = θ₂/θ₁) with the smallest
+    weighted peak max_ω max(|W₁T_er|, |W₂T_ur|) on the nominal elevation plant
+    P(s) = (ω_p/ω_z)² (s² + 2ζω_z s + ω_z²) / (J s² (s² + 2ζω_p s + ω_p²)).
+    Stability by the Routh–Hurwitz conditions of the quartic characteristic polynomial; the
+    peaks on a frequency grid of its own, dense across the lightly damped mode."""
+    plant, spec = config["plant"], config["specification"]
+    J, zeta, mu = plant["inertia"], plant["mode_damping"], plant["modal_fraction"]
+    wp = 2 * np.pi * plant["mode_frequency_hz"]
+    wz = wp / np.sqrt(1 - mu)
+    wb = 2 * np.pi * spec["corner_hz"]
+    M, eps, U = spec["peak"], wb * spec["floor_ratio"], spec["control_bound"]
+    kappa = config["unfalsified"]["rate_loop_bound"] * J / config["simulation"]["dt"]
+    w = np.unique(np.concatenate([np.geomspace(1e-5, 30.0, 4000),
+                                  np.linspace(0.8 * wp, 1.2 * wz, 4000)]))
+    s = 1j * w
+    P = (wp / wz) ** 2 * (s**2 + 2 * zeta * wz * s + wz**2) / (
+        J * s**2 * (s**2 + 2 * zeta * wp * s + wp**2))
+    W1 = np.abs(s + wb) / (M * np.abs(s + eps))
+    best, best_peak = None, np.inf
+    g = (wp / wz) ** 2
+    for th1 in np.logspace(-2, 0.5, n):
+        th2 = np.logspace(0, 2, n)
+        cp, cd = 1 / th1, th2 / th1
+        # J s⁴ + 2ζω_p J s³ + J ω_p² s² + g (s² + 2ζω_z s + ω_z²)(C_d s + C_p)
+        a0 = J
+        a1 = 2 * zeta * wp * J + g * cd
+        a2 = J * wp**2 + g * (cp + 2 * zeta * wz * cd)
+        a3 = g * (2 * zeta * wz * cp + wz**2 * cd)
+        a4 = g * wz**2 * cp
+        stable = ((a1 > 0) & (a2 > 0) & (a3 > 0) & (a4 > 0) & (a1 * a2 > a0 * a3)
+                  & (a1 * a2 * a3 > a0 * a3**2 + a1**2 * a4))
+        inside = (th1 >= 1 / U) & (th2 <= kappa * th1)
+        K = cp + np.outer(cd, s)
+        loop = 1 + P * K
+        peak = np.maximum(np.max(np.abs(1 + P * np.outer(cd, s)) / np.abs(loop) * W1, axis=1),
+                          np.max(cp / np.abs(loop), axis=1) / U)
+        peak = np.where(stable & inside, peak, np.inf)
+        k = int(np.argmin(peak))
+        if peak[k] < best_peak:
+            best, best_peak = np.array([th1, th2[k]]), float(peak[k])
+    return best, best_peak
+
+
+@pytest.fixture(scope="module")
+def derived_nominal():
+    return independent_nominal_design(load_config("spacecraft"))
+
+
+def test_nominal_theta_follows_from_the_documented_design_rule(derived_nominal):
+    """The TOML's nominal_theta (and docs/spacecraft.md's figure of 0.80) re-derived by the
+    test's own computation of the design rule, not compared with the package's output."""
+    theta, peak = derived_nominal
     config = load_config("spacecraft")
-    np.testing.assert_allclose(design_nominal(config), config["unfalsified"]["nominal_theta"],
-                               rtol=1e-4)
+    np.testing.assert_allclose(config["unfalsified"]["nominal_theta"], theta, rtol=1e-4)
+    assert peak == pytest.approx(0.80, abs=0.005)
+
+
+def test_design_nominal_implements_the_documented_rule(derived_nominal):
+    np.testing.assert_allclose(design_nominal(load_config("spacecraft")), derived_nominal[0],
+                               rtol=1e-12)
 
 
 def test_prior_excludes_the_gains_the_specification_and_the_sampling_rule_out():
