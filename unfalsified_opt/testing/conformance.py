@@ -10,7 +10,8 @@ answer), so a difference that goes away, or turns into a wrong answer, is notice
 
 Problems (all in the θ-space of a ``HalfspaceSet``): a box, corner simplices in 2 and 3
 dimensions, a degenerate square (repeated rows, more active rows than variables at the centre),
-a thin slab (radius 5e-5 in a box of 10), disjoint slabs (empty at level 1, least level 2), and,
+a thin slab (radius 5e-5 in a box of 10), disjoint slabs (empty at level 1, least level 2; every
+"infeasible" must carry a negative figure that a Farkas bound recomputed by the kit reproduces), and,
 for QP-capable backends, projections with known nearest points (including a narrow wedge far
 outside the engine's trust region), and for SOCP-capable backends intersections of discs and
 ellipses (largest inscribed ball with a known centre and radius, and a disjoint pair that must
@@ -25,6 +26,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ..select.emptiness import farkas_bound, prove_empty
 from ..sets.halfspace import HalfspaceSet
 from ..solution import Status
 from ..solvers import ConvexProblem, WarmStart, available_solvers, get_backend
@@ -149,13 +151,41 @@ def check_tie_break_depth(backend) -> None:
                <= p.radius * (1 + RADIUS_RTOL), f"{p.name}: tie-broken radius {sol.figure!r}")
 
 
+DISJOINT_RADIUS = -0.5
+"""The signed Chebyshev radius of the disjoint slabs (θ₁ ≤ 1.5 and θ₁ ≥ 2.5: −0.5 at θ₁ = 2)."""
+
+
+def _check_proven_empty(sol, S, backend, rows, what: str) -> None:
+    """"infeasible" with a negative figure that an LP-dual (Farkas) bound reproduces: the kit
+    solves the phase-I LP itself and recomputes the bound from the multipliers in NumPy."""
+    _check(sol.status == Status.INFEASIBLE and sol.theta is None and sol.figure < 0,
+           f"{what}: expected infeasible with a negative figure, got {sol.status} "
+           f"figure={sol.figure}")
+    proof = prove_empty(S, backend, rows)
+    _check(proof.empty and farkas_bound(S, proof.rows, proof.multipliers) == proof.bound > 0,
+           f"{what}: the kit's own phase-I LP gives no proof (bound {proof.bound})")
+    _check(math.isclose(sol.figure, -proof.bound, rel_tol=1e-6, abs_tol=1e-9),
+           f"{what}: figure {sol.figure} is not the proven bound {-proof.bound}")
+
+
 def check_infeasible_status(backend) -> None:
-    """An empty set is the status ``infeasible`` with a negative radius bound, not a point;
-    the least level is found instead (2 for the disjoint slabs)."""
+    """An empty set is the status ``infeasible`` with a negative figure that a Farkas bound
+    reproduces, not a point, for the centre and the projection; the figure of the centre is an
+    upper bound on the exact signed radius (−0.5); the least level is found instead (2), and
+    inconsistent hard rows are a proven ``infeasible`` least level."""
     S = _disjoint()
     sol = S.chebyshev_center(backend, tie_break=False)
-    _check(sol.status == Status.INFEASIBLE and sol.theta is None and sol.figure < 0,
-           f"disjoint slabs: expected infeasible, got {sol.status} figure={sol.figure}")
+    _check_proven_empty(sol, S, backend, None, "disjoint slabs, centre")
+    _check(DISJOINT_RADIUS <= sol.figure, f"figure {sol.figure} is below the exact signed "
+           f"radius {DISJOINT_RADIUS}: not an upper bound")
+    if "qp" in backend.capabilities:
+        _check_proven_empty(S.project([2.0, 0.0], backend), S, backend, None,
+                            "disjoint slabs, projection")
+    hard = HalfspaceSet.box([-10.0], [10.0])
+    hard.add_halfspaces([[1.0], [-1.0]], [-1.0, -1.0])  # θ ≤ −1 and θ ≥ 1
+    hard.add_slabs([[1.0]], [0.0], [1.0])
+    _check_proven_empty(hard.least_level(backend), hard, backend,
+                        hard.rows().w <= 0, "inconsistent hard rows, least level")
     least = S.least_level(backend)
     _ok(least, "least level of the disjoint slabs")
     _check(abs(least.figure - 2.0) <= 1e-6, f"least level {least.figure}, expected 2")
