@@ -379,6 +379,8 @@ def disc_set():
     (lambda S: S.deepest_point(previous=[0.0]), "length 2"),
     (lambda S: S.deepest_point(previous=[0.0, np.nan]), "NaN"),
     (lambda S: S.deepest_point(tol=-1), "tol"),
+    (lambda S: S.deepest_point(working_set="abc"), "working_set"),
+    (lambda S: S.deepest_point(working_set=[0.5]), "working_set"),
     (lambda S: S.project([np.nan, 0.0]), "NaN"),
     (lambda S: S.project([0.0, 3.0], tol="x"), "tol"),
     (lambda S: S.is_empty(tol=-1), "tol"),

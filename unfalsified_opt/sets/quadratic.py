@@ -508,6 +508,8 @@ class QuadraticSet(BoxPrior):
         tol = tolerance(tol)
         if previous is not None:
             previous = theta_vector(previous, self._n)
+        if working_set is not None:
+            working_set = _row_hint(working_set)
         return deepest_point(self, solver=solver, previous=previous, working_set=working_set,
                              tol=tol)
 
@@ -638,6 +640,18 @@ class QuadraticSet(BoxPrior):
 
 _ARRAYS = ("lower", "upper", "scale", "Q", "rho", "kind", "t", "tag")
 _HEADER = {"format": str, "version": int, "n": int, "n_prior": int, "kind_tol": float}
+
+
+def _row_hint(working_set) -> np.ndarray:
+    """A working-set hint: a 1-D array of integer row indices (indices that no longer exist,
+    e.g. after forgetting, are ignored by the solver)."""
+    arr = np.asarray(working_set)
+    if arr.ndim != 1 or (arr.size and arr.dtype.kind not in "iu"):
+        raise InvalidInputError(
+            "working_set must be a 1-D array of integer row indices (e.g. a previous "
+            f"Solution.working_set), got {np.asarray(working_set).dtype} of shape {arr.shape}"
+        )
+    return arr.astype(np.int64)
 
 
 def _field_error(path):
