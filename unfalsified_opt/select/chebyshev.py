@@ -61,14 +61,18 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     outcomes: list[ws.Outcome] = []
     failure = None
     claims = []
-    for candidate in [backend, *retry_backends(backend)]:
-        attempt = _attempt(S, candidate, centre, hint, tie_break, depth_fraction, strategy, tol)
+    candidates = [backend]
+    while candidates:
+        attempt = _attempt(S, candidates.pop(0), centre, hint, tie_break, depth_fraction,
+                           strategy, tol)
         outcomes.extend(attempt.outcomes)
         if attempt.certificate is not None or attempt.proof is not None:
             return _finish(S, attempt, outcomes, started)
         if attempt.claimed_empty:
             claims.append(ws.answered_by(*attempt.outcomes))
-        failure = failure or attempt
+        if failure is None:  # the retries are built only when needed (they import backends)
+            failure = attempt
+            candidates = retry_backends(backend)
     if claims:
         return _result(Status.UNDECIDED, None, float("nan"), outcomes, failure.working_set,
                        started, message=f"{', '.join(claims)} claimed the set empty but no "
