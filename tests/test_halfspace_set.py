@@ -192,16 +192,26 @@ def test_prior_rows_must_come_before_data_rows(populated):
 
 
 # ---------------------------------------------------------------------------- membership
-def test_contains_honours_the_distance_tolerance():
+def test_contains_honours_the_distance_tolerance_relative_to_the_box():
     S = HalfspaceSet.box([-10.0, -10.0], [10.0, 10.0])
+    assert S.length_scale == 10.0  # the largest half-width: tol means the distance tol · 10
     S.add_halfspaces([[2.0, 0.0]], [2.0])  # θ₁ ≤ 1; the tolerance is a distance, not 2× it
-    assert S.contains([1.0 + 0.5 * DEFAULT_TOL, 0.0])
-    assert not S.contains([1.0 + 2.0 * DEFAULT_TOL, 0.0])
-    assert not S.contains([1.0 + 0.5 * DEFAULT_TOL, 0.0], tol=0.0)
-    assert S.contains([1.0 + 0.5e-3, 0.0], tol=1e-3)
+    step = DEFAULT_TOL * S.length_scale
+    assert S.contains([1.0 + 0.5 * step, 0.0])
+    assert not S.contains([1.0 + 2.0 * step, 0.0])
+    assert not S.contains([1.0 + 0.5 * step, 0.0], tol=0.0)
+    assert S.contains([1.0 + 0.5e-2, 0.0], tol=1e-3)
+    assert not S.contains([1.0 + 2e-2, 0.0], tol=1e-3)
     # The box is checked with the same tolerance.
-    assert S.contains([-10.0 - 0.5 * DEFAULT_TOL, 0.0])
-    assert not S.contains([-10.0 - 2.0 * DEFAULT_TOL, 0.0])
+    assert S.contains([-10.0 - 0.5 * step, 0.0])
+    assert not S.contains([-10.0 - 2.0 * step, 0.0])
+
+
+def test_length_scale_of_degenerate_and_huge_boxes():
+    assert HalfspaceSet.box([1.0, -3.0], [1.0, -3.0]).length_scale == 3.0
+    assert HalfspaceSet.box([0.0], [0.0]).length_scale == 1.0
+    # upper − lower overflows here; the half-width does not.
+    assert HalfspaceSet.box([-1e308], [1e308]).length_scale == 1e308
 
 
 def test_slack_is_the_distance_to_each_row_boundary(populated):
@@ -252,11 +262,11 @@ def test_violations_include_box_sides():
 
 
 def test_violations_tolerance_filters_small_excesses():
-    S = HalfspaceSet.box([-10.0], [10.0])
+    S = HalfspaceSet.box([-10.0], [10.0])  # length scale 10
     S.add_halfspaces([[1.0], [1.0]], [1.0, 0.999])
     assert [r.row for r in S.violations([1.0005])] == [1, 0]
-    assert [r.row for r in S.violations([1.0005], tol=2e-3)] == []
-    assert [r.row for r in S.violations([1.0015], tol=2e-3)] == [1]
+    assert [r.row for r in S.violations([1.0005], tol=2e-4)] == []
+    assert [r.row for r in S.violations([1.0015], tol=2e-4)] == [1]
 
 
 def test_level_scales_only_the_slab_widths():

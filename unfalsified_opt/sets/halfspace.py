@@ -1,14 +1,27 @@
 """Polytope unfalsified sets: a box prior intersected with streamed half-spaces.
 
-Every stored row is kept in normalised form
+**Normalisation.** Every stored row is kept in normalised form
 
     ĝᵀθ ≤ ĉ + level · ŵ,      ĝ = g/‖g‖, ĉ = c/‖g‖, ŵ = w/‖g‖,
 
 so its slack ĥ − ĝᵀθ is the Euclidean distance from θ to the row's boundary. ``w`` is the
 relaxable part of the right-hand side: a slab |aᵀθ − b| ≤ w is stored as the two rows
 ±aᵀθ ≤ ±b + w, and ``least_level`` / ``set_level`` scale w (SPEC §2.3). Plain half-spaces have
-w = 0 and are never relaxed. Rows with g = 0 are kept with ‖g‖ := 1 and κ = 0 (they constrain no
-direction; a negative right-hand side makes the set empty).
+w = 0 and are never relaxed. Before its norm is taken, each row (g, c, w) is multiplied by the
+power of two 2^−e with 2^(e−1) ≤ max|g| < 2^e, which is exact; so neither a row of 1e200 (whose
+norm overflowed) nor one of 1e-170 (whose norm underflowed to 0) loses its direction. A row that
+still cannot be stored (ĉ, ŵ, ĥ or ‖g‖ not a finite float) is refused with ``InvalidInputError``
+naming it. Rows with g = 0 are kept with ‖g‖ := 1 and κ = 0 (they constrain no direction; a
+negative right-hand side makes the set empty).
+
+**Tolerances** are relative to the set's own scale: ``tol`` means the distance ``tol · L`` in θ
+units, with L = ``length_scale`` (the largest half-width of the prior box). ``contains(θ, tol)``
+is *exact* for the stored rows: it answers whether ĝᵢᵀθ − (ĉᵢ + level·ŵᵢ) ≤ fl(tol·L) for every
+row and lower − fl(tol·L) ≤ θ ≤ upper + fl(tol·L) in real arithmetic. Rows are evaluated in
+floating point, and only those whose computed value lies within its rounding bound
+(``rounding_bound``) of the threshold are re-decided in rational arithmetic, so it stays O(mn).
+``certify`` is the stricter check that selection rules use: computed violation *plus* rounding
+bound ≤ tol·L, so certified ⇒ contains. A NaN anywhere never passes either check.
 
 Storage is a set of preallocated NumPy arrays that double when full (amortised O(1) append,
 no Python object per row). Each row carries a time stamp and an integer tag (e.g. the joint it
@@ -18,7 +31,10 @@ came from), so every falsification can be explained.
 from __future__ import annotations
 
 import json
+import zipfile
+import zlib
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -28,8 +44,12 @@ from .._validate import (
     finite_vector,
     integer_tags,
     per_row,
+    real_array,
+    row_index,
     theta_vector,
     time_stamps,
+    time_value,
+    tolerance,
 )
 from ..errors import InvalidInputError, PruningError
 from ..solution import Solution
@@ -39,9 +59,22 @@ DEFAULT_TOL = 1e-8
 """Membership tolerance, relative: a row may be exceeded by ``tol · length_scale`` (θ units)."""
 
 _EPS = float(np.finfo(float).eps)
+_TINY = float(np.finfo(float).tiny)
+"""Covers the absolute error of a normalised entry that underflowed to a subnormal number."""
+
+_SQUARED_NORM_LOW = 2.0**-1000
+"""Below this ‖g‖² the squares of a row's entries may have lost precision to underflow."""
+
+_UNIT_SLACK = 16.0
+"""A stored row's computed ‖ĝ‖ may differ from 1 by this many (n + 2)·eps on load."""
+
+_PRUNE_THRESHOLDS = 8
+"""How many time-stamp thresholds ``prune`` proves an outer box for (newest first)."""
 
 _FORMAT = "unfalsified_opt.HalfspaceSet"
 _FORMAT_VERSION = 1
+_HEADER_KEYS = frozenset({"format", "version", "n", "n_prior", "level", "pruned_level"})
+_ARRAY_KEYS = frozenset({"header", "lower", "upper", "G", "c", "w", "norm", "t", "tag"})
 
 
 @dataclass(frozen=True)
@@ -108,15 +141,65 @@ class _LiveRows:
     kappa: np.ndarray
 
 
+def _normalise(G: np.ndarray, c: np.ndarray, w: np.ndarray):
+    """(ĝ, ĉ, ŵ, ‖g‖, κ) for rows (g, c, w): each row is scaled by a power of two of max|g|
+    first (exact), so its norm neither overflows nor underflows. Entries that still are not
+    finite are left so for the caller to refuse (it names the row). Vectorised."""
+    exponent = np.frexp(np.max(np.abs(G), axis=1))[1]  # 0 for a zero row
+    G_scaled = np.ldexp(G, -exponent[:, None])
+    norm_scaled = np.sqrt(np.einsum("ij,ij->i", G_scaled, G_scaled))
+    kappa = norm_scaled > 0
+    safe = np.where(kappa, norm_scaled, 1.0)
+    return (G_scaled / safe[:, None], np.ldexp(c, -exponent) / safe,
+            np.ldexp(w, -exponent) / safe, np.ldexp(safe, exponent), kappa.astype(float))
+
+
+def _refuse_unstorable(finite: np.ndarray, what: str, fix: str) -> None:
+    bad = np.flatnonzero(~finite)
+    raise InvalidInputError(
+        f"{what} {bad[:5].tolist()} cannot be stored normalised: even after scaling by a power "
+        f"of two of max|coefficient|, its norm or a right-hand side divided by the norm is not a "
+        f"finite float ({fix})"
+    )
+
+
+def _exact_row_excess(g, theta, c, w, level, tau: Fraction) -> bool:
+    """Whether ĝᵀθ − (ĉ + level·ŵ) > τ in rational arithmetic (every float is a rational)."""
+    value = sum((Fraction(a) * Fraction(b) for a, b in zip(g.tolist(), theta.tolist(),
+                                                           strict=True)), Fraction(0))
+    return value - Fraction(c) - Fraction(level) * Fraction(w) > tau
+
+
+def _decide(computed: np.ndarray, bound: np.ndarray, tau: float, exact_excess) -> np.ndarray:
+    """Which entries exceed τ in exact arithmetic, given computed values within ``bound`` of
+    the exact ones: the float answer where it is clear, ``exact_excess(i)`` where it is not,
+    and True for NaN (a value that cannot be evaluated never passes)."""
+    surely_over = computed - bound > tau
+    surely_within = computed + bound <= tau
+    unclear = np.flatnonzero(~(surely_over | surely_within))
+    for i in unclear:
+        surely_over[i] = bool(np.isnan(computed[i])) or exact_excess(int(i))
+    return surely_over
+
+
 class HalfspaceSet(BoxPrior):
-    """Θ = {θ : lower ≤ θ ≤ upper, ĝᵢᵀθ ≤ ĉᵢ + level·ŵᵢ for every stored row i}."""
+    """Θ = {θ : lower ≤ θ ≤ upper, ĝᵢᵀθ ≤ ĉᵢ + level·ŵᵢ for every stored row i}.
+
+    Membership, violations and certification are relative to ``length_scale`` and exact for the
+    stored rows (see the module docstring).
+    """
 
     def __init__(self, lower, upper, *, capacity: int = 1024):
         lower = finite_vector(lower, "lower")
         upper = finite_vector(upper, "upper", length=lower.shape[0])
+        if lower.shape[0] == 0:
+            raise InvalidInputError("the box needs at least one coordinate, got empty bounds")
         if np.any(lower > upper):
             bad = np.flatnonzero(lower > upper).tolist()
             raise InvalidInputError(f"box lower bound exceeds upper bound at coordinates {bad}")
+        if isinstance(capacity, bool) or not isinstance(capacity, int | np.integer):
+            raise InvalidInputError(f"capacity must be an integer number of rows, "
+                                    f"got {capacity!r}")
         self._lower = lower
         self._upper = upper
         self._n = lower.shape[0]
@@ -130,12 +213,12 @@ class HalfspaceSet(BoxPrior):
     @classmethod
     def box(cls, lower, upper, *, capacity: int = 1024) -> HalfspaceSet:
         """The prior Θ₀ = [lower, upper] (each a vector, or scalars broadcast by ``upper``)."""
+        lower_arr = real_array(lower, "box lower")
+        upper_arr = real_array(upper, "box upper")
         try:
-            lower_arr = np.asarray(lower, dtype=float)
-            upper_arr = np.asarray(upper, dtype=float)
             lower_arr, upper_arr = np.broadcast_arrays(np.atleast_1d(lower_arr),
                                                        np.atleast_1d(upper_arr))
-        except (TypeError, ValueError) as exc:
+        except ValueError as exc:
             raise InvalidInputError(
                 f"box lower and upper must be numeric vectors of one length (or scalars): {exc}"
             ) from exc
@@ -177,36 +260,70 @@ class HalfspaceSet(BoxPrior):
         return self._level
 
     def set_level(self, level: float) -> None:
-        """Evaluate every relaxable row at ``level`` (≥ 0). O(m) once, not per query."""
-        level = float(level)
-        if not np.isfinite(level) or level < 0:
-            raise InvalidInputError(f"level must be finite and non-negative, got {level}")
+        """Evaluate every relaxable row at ``level`` (finite, ≥ 0). O(m) once, not per query.
+
+        Refused (``PruningError``) after ``prune()`` for any other level until ``reset()``, and
+        (``InvalidInputError``) when a right-hand side ĉ + level·ŵ would overflow; the set is
+        then unchanged.
+        """
+        level = tolerance(level, "level")
         if self._pruned_level is not None and level != self._pruned_level:
             raise PruningError(
                 f"rows were pruned at level {self._pruned_level}; a different level could need "
                 "them. Call reset() first, or do not prune sets whose level will change."
             )
-        self._level = level
         m = self._m
-        np.add(self._c[:m], level * self._w[:m], out=self._h[:m])
+        h = self._c[:m] + level * self._w[:m]
+        finite = np.isfinite(h)
+        if not finite.all():
+            raise InvalidInputError(
+                f"level {level} makes the right-hand side of rows "
+                f"{np.flatnonzero(~finite)[:5].tolist()} overflow; choose a smaller level"
+            )
+        self._level = level
+        self._h[:m] = h
 
     # ------------------------------------------------------------------ streaming updates
     def add_halfspaces(self, G, h, t=None, *, tag=None, prior: bool = False) -> slice:
         """Append rows Gθ ≤ h (hard: not relaxed by ``set_level``). Returns their index range.
 
         ``prior=True`` marks rows of Θ₀ (physical priors); they survive ``reset()`` and must be
-        added before any data row.
+        added before any data row. A row that cannot be stored normalised (see the module
+        docstring) is refused by index; nothing is then stored.
         """
         G = finite_matrix(G, "G", self._n)
         m = G.shape[0]
         h = per_row(h, "h", m)
-        return self._append(G, h, np.zeros(m), self._stamps(t, m), self._tags(tag, m), prior)
+        t_rows, tags = self._stamps(t, m), self._tags(tag, m)
+        if prior and self._m > self._n_prior:
+            raise InvalidInputError("prior rows must be added before any data row")
+        G_hat, c_hat, w_hat, norm, kappa = _normalise(G, h, np.zeros(m))
+        rhs = c_hat + self._level * w_hat
+        finite = np.isfinite(rhs) & np.isfinite(norm)
+        if not finite.all():
+            _refuse_unstorable(finite, "rows of G", "divide g and h of the row by a common "
+                                                    "factor")
+        self._reserve(m)
+        start, stop = self._m, self._m + m
+        self._G[start:stop] = G_hat
+        self._c[start:stop] = c_hat
+        self._w[start:stop] = w_hat
+        self._h[start:stop] = rhs
+        self._norm[start:stop] = norm
+        self._kappa[start:stop] = kappa
+        self._t[start:stop] = t_rows
+        self._tag[start:stop] = tags
+        self._m = stop
+        if prior:
+            self._n_prior = stop
+        return slice(start, stop)
 
     def add_slabs(self, A, b, width, t=None, *, tag=None) -> slice:
         """Append slabs |Aθ − b| ≤ width as two rows each (relaxable by ``set_level``).
 
         This is the per-sample hot path (the robot arm calls it every millisecond), so it
-        validates with a few vectorised checks and writes straight into the storage arrays.
+        validates with a few vectorised checks and writes straight into the storage arrays. A
+        slab that cannot be stored normalised is refused by index; nothing is then stored.
         """
         A = finite_matrix(A, "A", self._n)
         m = A.shape[0]
@@ -219,23 +336,30 @@ class HalfspaceSet(BoxPrior):
             )
         t_rows = self._stamps(t, m)
         tags = self._tags(tag, m)
-        norm = np.sqrt(np.einsum("ij,ij->i", A, A))
-        safe = np.where(norm > 0, norm, 1.0)
+        squared = np.einsum("ij,ij->i", A, A)
+        plain = bool(m) and _SQUARED_NORM_LOW < squared.min() and squared.max() < np.inf
+        if plain:  # the common case: the plain norm neither overflows nor underflows
+            norm = np.sqrt(squared)
+            G_hat, c_hat, w_hat, kappa = A / norm[:, None], b / norm, width / norm, 1.0
+        else:
+            G_hat, c_hat, w_hat, norm, kappa = _normalise(A, b, width)
         self._reserve(2 * m)
         start, stop = self._m, self._m + 2 * m
         up, down = slice(start, stop, 2), slice(start + 1, stop, 2)
-        A_hat = A / safe[:, None]
-        self._G[up] = A_hat
-        self._G[down] = -A_hat
-        b_hat, w_hat = b / safe, width / safe
-        self._c[up] = b_hat
-        self._c[down] = -b_hat
-        self._w[up] = w_hat
-        self._w[down] = w_hat
-        self._h[up] = b_hat + self._level * w_hat
-        self._h[down] = self._level * w_hat - b_hat
-        for arr, value in ((self._norm, safe), (self._kappa, norm > 0), (self._t, t_rows),
-                           (self._tag, tags)):
+        # Written past the live rows first: until self._m moves, a refused slab changes nothing.
+        relaxed = self._level * w_hat
+        np.add(c_hat, relaxed, out=self._h[up])
+        np.subtract(relaxed, c_hat, out=self._h[down])
+        if not (np.isfinite(self._h[start:stop]).all() and (plain or np.isfinite(norm).all())):
+            finite = np.isfinite(self._h[up]) & np.isfinite(self._h[down]) & np.isfinite(norm)
+            _refuse_unstorable(finite, "slabs (rows of A)", "divide a, b and width of the slab "
+                                                            "by a common factor")
+        self._G[up] = G_hat
+        np.negative(G_hat, out=self._G[down])
+        self._c[up] = c_hat
+        np.negative(c_hat, out=self._c[down])
+        for arr, value in ((self._w, w_hat), (self._norm, norm), (self._kappa, kappa),
+                           (self._t, t_rows), (self._tag, tags)):
             arr[up] = value
             arr[down] = value
         self._m = stop
@@ -247,27 +371,6 @@ class HalfspaceSet(BoxPrior):
     def _tags(self, tag, m: int) -> np.ndarray:
         return integer_tags(tag, m)
 
-    def _append(self, G, c, w, t, tag, prior: bool) -> slice:
-        m = G.shape[0]
-        if prior and self._m > self._n_prior:
-            raise InvalidInputError("prior rows must be added before any data row")
-        norm = np.sqrt(np.einsum("ij,ij->i", G, G))
-        safe = np.where(norm > 0, norm, 1.0)
-        self._reserve(m)
-        start, stop = self._m, self._m + m
-        self._G[start:stop] = G / safe[:, None]
-        self._c[start:stop] = c / safe
-        self._w[start:stop] = w / safe
-        self._h[start:stop] = self._c[start:stop] + self._level * self._w[start:stop]
-        self._norm[start:stop] = safe
-        self._kappa[start:stop] = norm > 0
-        self._t[start:stop] = t
-        self._tag[start:stop] = tag
-        self._m = stop
-        if prior:
-            self._n_prior = stop
-        return slice(start, stop)
-
     # ------------------------------------------------------------------ forgetting
     def reset(self) -> None:
         """Discard every data row (prior rows stay) and return to the nominal level."""
@@ -276,10 +379,9 @@ class HalfspaceSet(BoxPrior):
         self.set_level(1.0)
 
     def forget_before(self, t: float) -> int:
-        """Drop data rows stamped earlier than ``t`` (a sliding window). Returns how many."""
-        t = float(t)
-        if np.isnan(t):
-            raise InvalidInputError("forget_before needs a time, got NaN (±inf are allowed)")
+        """Drop data rows stamped earlier than ``t`` (a sliding window; unstamped rows, time
+        NaN, are never forgotten). Returns how many. Safe after ``prune()``: see ``prune``."""
+        t = time_value(t, "forget_before time")
         m, p = self._m, self._n_prior
         keep = ~(self._t[p:m] < t)
         dropped = int(keep.size - np.count_nonzero(keep))
@@ -309,45 +411,59 @@ class HalfspaceSet(BoxPrior):
         return rows.h - rows.G @ theta
 
     def worst_violation(self, theta, start: int = 0) -> tuple[float, int]:
-        """Largest normalised violation among rows ``start:`` and the row where it occurs.
+        """Largest computed normalised violation among rows ``start:`` and the row where it
+        occurs (θ units, not divided by ``length_scale``).
 
         This is the per-sample check: O(n × new rows), no solver. Returns (−inf, −1) if there
-        are no such rows.
+        are no such rows. A row that evaluates to NaN counts as violated by +inf, so a NaN never
+        passes the check.
         """
+        if isinstance(start, bool) or not isinstance(start, int | np.integer) or start < 0:
+            raise InvalidInputError(f"start must be a non-negative integer row index, "
+                                    f"got {start!r}")
         m = self._m
         if start >= m:
             return -np.inf, -1
-        G, h = self._G[start:m], self._h[start:m]
-        v = G @ np.asarray(theta, dtype=float) - h
-        i = int(np.argmax(v))
-        return float(v[i]), start + i
+        theta = np.asarray(theta, dtype=float)
+        if theta.shape != (self._n,):
+            raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
+        v = self._G[start:m] @ theta - self._h[start:m]
+        i = int(np.argmax(v))  # argmax stops at the first NaN
+        worst = float(v[i])
+        return (np.inf if worst != worst else worst), start + i
 
     def box_violation(self, theta) -> float:
+        """Largest computed violation of a box side at θ (θ units); NaN if θ holds NaN."""
         theta = np.asarray(theta, dtype=float)
-        return float(max(np.max(self._lower - theta), np.max(theta - self._upper)))
+        return float(np.max(np.maximum(self._lower - theta, theta - self._upper)))
 
     @property
     def length_scale(self) -> float:
         """L: the largest half-width of the prior box (for a zero-width box its largest |bound|,
         or 1). Tolerances are relative to it: ``tol`` means a distance of ``tol · L``."""
-        half = 0.5 * float(np.max(self._upper - self._lower))
+        half = float(np.max(0.5 * self._upper - 0.5 * self._lower))  # no overflow at ±1e308
         if half > 0:
             return half
-        size = float(max(np.max(np.abs(self._lower)), np.max(np.abs(self._upper))))
+        size = float(np.max(np.maximum(np.abs(self._lower), np.abs(self._upper))))
         return size if size > 0 else 1.0
 
+    def _rounding_factor(self) -> float:
+        return 4.0 * (self._n + 2) * _EPS
+
     def rounding_bound(self, theta) -> np.ndarray:
-        """rᵢ(θ) = 4(n+2)·eps·(√n·‖θ‖∞ + |ĉᵢ| + level·ŵᵢ) for every stored row.
+        """rᵢ(θ) = 4(n+2)·eps·(√n·‖θ‖∞ + |ĉᵢ| + level·ŵᵢ) + tiny for every stored row.
 
         It bounds |computed − exact| for the violation ĝᵢᵀθ − ĥᵢ of the row as the user gave it
         (divided by its norm): the dot product and subtraction in floating point (≤ (n+1)·eps
         relative to |ĝᵢ|ᵀ|θ| + |ĥᵢ|, and |ĝᵢ|ᵀ|θ| ≤ √n‖θ‖∞ for a unit row) plus the rounding of
-        the normalisation itself (a few eps relative per stored entry). O(m), no matrix product.
+        the normalisation itself (a few eps relative per stored entry; ``tiny``, the smallest
+        normal float, covers an entry that underflowed). O(m), no matrix product.
         """
         m = self._m
         theta_size = float(np.sqrt(self._n) * np.max(np.abs(np.asarray(theta, dtype=float))))
-        factor = 4.0 * (self._n + 2) * _EPS
-        return factor * (theta_size + np.abs(self._c[:m]) + self._level * np.abs(self._w[:m]))
+        return (self._rounding_factor()
+                * (theta_size + np.abs(self._c[:m]) + self._level * np.abs(self._w[:m]))
+                + _TINY)
 
     def certify(self, theta, tol: float = DEFAULT_TOL) -> Certificate:
         """Check θ itself against every stored row and the box, with a rounding bound.
@@ -356,49 +472,84 @@ class HalfspaceSet(BoxPrior):
         *exactly*: the computed violation plus its rounding bound (``rounding_bound``) is at most
         that. A NaN anywhere (in θ or in a row) gives ``certified=False`` and NaN. O(mn).
         """
-        theta = np.asarray(theta, dtype=float)
+        tol = tolerance(tol)
+        theta = real_array(theta, "theta")
         if theta.shape != (self._n,):
             raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
         rows = self._arrays()
         slack = rows.h - rows.G @ theta
         row_bound = np.max(self.rounding_bound(theta) - slack, initial=-np.inf)
-        box_round = _EPS * np.abs(theta)
-        box_bound = max(np.max(self._lower - theta + box_round),
-                        np.max(theta - self._upper + box_round))
+        box_bound = np.max(np.maximum(self._lower - theta, theta - self._upper)
+                           + self._box_rounding(theta))
         worst = np.max([row_bound, box_bound, 0.0])  # np.max propagates NaN; Python max skips it
         certified = bool(worst <= tol * self.length_scale)
         return Certificate(certified, float(worst), slack)
 
+    def _box_rounding(self, theta: np.ndarray) -> np.ndarray:
+        """Bounds the rounding of lower − θ and θ − upper (half an eps of their size each)."""
+        return _EPS * (np.abs(theta) + np.maximum(np.abs(self._lower), np.abs(self._upper)))
+
+    def _threshold(self, tol) -> float:
+        return tolerance(tol) * self.length_scale
+
+    def _violated(self, theta: np.ndarray, tau: float) -> tuple[np.ndarray, np.ndarray]:
+        """(box coordinates, stored rows) violated by more than τ at θ, in exact arithmetic."""
+        lower, upper = self._lower, self._upper
+        exact_tau = Fraction(tau)
+
+        def box_excess(j: int) -> bool:
+            x = Fraction(float(theta[j]))
+            return (Fraction(float(lower[j])) - x > exact_tau
+                    or x - Fraction(float(upper[j])) > exact_tau)
+
+        box = _decide(np.maximum(lower - theta, theta - upper), self._box_rounding(theta), tau,
+                      box_excess)
+        m, level = self._m, self._level
+        G, c, w = self._G[:m], self._c[:m], self._w[:m]
+
+        def row_excess(i: int) -> bool:
+            try:
+                return _exact_row_excess(G[i], theta, float(c[i]), float(w[i]), level,
+                                         exact_tau)
+            except (ValueError, OverflowError):  # a NaN or inf entry: cannot pass
+                return True
+
+        rows = _decide(G @ theta - self._h[:m], self.rounding_bound(theta), tau, row_excess)
+        return box, rows
+
     def contains(self, theta, tol: float = DEFAULT_TOL) -> bool:
-        """Whether θ satisfies the box and every stored row within distance ``tol``."""
+        """Whether θ satisfies the box and every stored row within the distance ``tol · L``,
+        exactly for the stored rows (the module docstring says how). ``tol`` ≥ 0, relative."""
+        tau = self._threshold(tol)
         theta = theta_vector(theta, self._n)
-        if self.box_violation(theta) > tol:
-            return False
-        worst, _ = self.worst_violation(theta)
-        return worst <= tol
+        box, rows = self._violated(theta, tau)
+        return not (box.any() or rows.any())
 
     def violations(self, theta, tol: float = 0.0) -> list[Violation]:
-        """Every violated row and box side at θ, worst (largest distance) first."""
+        """Every row and box side violated at θ by more than ``tol · L``, worst first.
+
+        A row is listed exactly when ``contains(θ, tol)`` holds it violated, so the list is
+        empty if and only if θ is contained. Distances are the computed ones (θ units); a row
+        that evaluates to NaN is listed first with NaN distance.
+        """
+        tau = self._threshold(tol)
         theta = theta_vector(theta, self._n)
+        box, violated = self._violated(theta, tau)
         records: list[Violation] = []
-        for j in np.flatnonzero(self._lower - theta > tol):
-            d = float(self._lower[j] - theta[j])
-            records.append(Violation(-1, float("nan"), -1, d, d, int(j)))
-        for j in np.flatnonzero(theta - self._upper > tol):
-            d = float(theta[j] - self._upper[j])
+        for j in np.flatnonzero(box):
+            d = float(max(self._lower[j] - theta[j], theta[j] - self._upper[j]))
             records.append(Violation(-1, float("nan"), -1, d, d, int(j)))
         rows = self._arrays()
         v = rows.G @ theta - rows.h
-        for i in np.flatnonzero(v > tol):
+        for i in np.flatnonzero(violated):
             records.append(Violation(int(i), float(self._t[i]), int(self._tag[i]),
                                      float(v[i] * self._norm[i]), float(v[i])))
-        records.sort(key=lambda r: -r.distance)
+        records.sort(key=lambda r: -np.inf if np.isnan(r.distance) else -r.distance)
         return records
 
     def describe_row(self, i: int) -> tuple[float, int, float]:
         """(time stamp, tag, ‖g‖) of stored row i: what a violation of it means in data terms."""
-        if not 0 <= i < self._m:
-            raise InvalidInputError(f"row {i} out of range 0..{self._m - 1}")
+        i = row_index(i, self._m)
         return float(self._t[i]), int(self._tag[i]), float(self._norm[i])
 
     def rows(self) -> Rows:
@@ -437,17 +588,20 @@ class HalfspaceSet(BoxPrior):
         (the controller in the loop); ``working_set`` an optional hint of row indices (the
         ``working_set`` of the last Solution). With ``tie_break`` the point returned is the one
         nearest ``previous`` among those at least ``depth_fraction`` as deep as the centre.
-        Status ``infeasible`` means the set is empty; ``figure`` is then a negative upper bound
-        on the (signed) radius.
+        The point is certified by ``certify(theta, tol)``. Status ``infeasible`` means the set is
+        proven empty; ``figure`` is then a negative upper bound on the (signed) radius.
         """
         from ..select.chebyshev import chebyshev_center
 
+        tol = tolerance(tol)
         return chebyshev_center(self, solver=solver, previous=previous, working_set=working_set,
                                 tie_break=tie_break, depth_fraction=depth_fraction,
                                 strategy=strategy, tol=tol)
 
     def is_empty(self, solver: str | None = None, tol: float = DEFAULT_TOL) -> bool:
-        """True when no point satisfies every row within ``tol`` (certified by an LP bound)."""
+        """True when the set is proven empty, False when a point is certified within ``tol``;
+        ``SolverBackendError`` when neither could be established."""
+        tol = tolerance(tol)
         result = self.chebyshev_center(solver, tie_break=False, tol=tol)
         if result.status == "infeasible":
             return True
@@ -469,6 +623,8 @@ class HalfspaceSet(BoxPrior):
         """
         from ..select.projection import project
 
+        tol = tolerance(tol)
+        margin = tolerance(margin, "margin")
         return project(self, theta, solver=solver, margin=margin, tol=tol)
 
     def least_level(self, solver: str | None = None, *, previous=None,
@@ -479,44 +635,115 @@ class HalfspaceSet(BoxPrior):
         """
         from ..select.least_level import least_level
 
+        tol = tolerance(tol)
         return least_level(self, solver=solver, previous=previous, tol=tol)
 
     def bounding_box(self, solver: str | None = None, *, tol: float = DEFAULT_TOL,
                      enlarge: float = 0.0) -> BoundingBox:
         """Axis-aligned outer bound of the set (2n LPs), padded for solver round-off.
 
-        ``enlarge`` bounds the set with every row (and the box) relaxed by that distance.
+        ``enlarge`` bounds the set with every row (and the box) relaxed by that distance
+        (θ units).
         """
         from ..select.bounds import bounding_box
 
+        tol = tolerance(tol)
+        enlarge = tolerance(enlarge, "enlarge")
         return bounding_box(self, solver=solver, tol=tol, enlarge=enlarge)
 
     def prune(self, solver: str | None = None, *, tol: float = DEFAULT_TOL) -> int:
-        """Drop data rows that are redundant; returns how many were dropped.
+        """Drop data rows that are redundant now and after any later ``forget_before``.
 
-        A row is dropped only if it holds with strict margin on an outer box of the set
-        enlarged by ``tol``. Then every membership answer ``contains(θ, tol')`` with
-        tol' ≤ tol is unchanged (the argument is in docs/engine.md). The level is frozen
-        until ``reset()`` because another level could need the dropped rows.
+        Returns how many were dropped. Afterwards every answer ``contains(θ, tol')`` with
+        tol' ≤ ``tol`` is the one the unpruned set would give, after any sequence of
+        ``forget_before`` and ``add_*`` calls (``reset`` drops every data row anyway). The level
+        is frozen until ``reset()`` because another level could need the dropped rows. Costs up
+        to 2n LPs for each of at most 8 + 1 time-stamp thresholds; the loop never calls it.
+
+        Rule. Let stamps be the rows' times with NaN (never forgotten) read as +inf, and
+        τ₁ > τ₂ > … thresholds taken among them (+inf if some row is unstamped, then up to 8
+        quantiles of the finite stamps, the oldest included). Rₖ is the set of prior rows and
+        data rows stamped ≥ τₖ; Bₖ is an outer box, proven by LP duality, of Sₖ = {θ in the box
+        relaxed by ε : every row of Rₖ holds within ε}, ε = tol·L. A data row j is dropped only
+        if, for some k with τₖ ≥ tⱼ, it holds *strictly* on Bₖ in exact arithmetic (its maximum
+        over Bₖ, computed, plus the rounding bound of that evaluation, is below its
+        right-hand side). A g = 0 row with right-hand side ≥ 0 holds everywhere and is dropped.
+
+        Why it is sound. After forget_before(t'), the rows a pruned row j could matter for are
+        those with tⱼ ≥ t'; its box has τₖ ≥ tⱼ ≥ t', so every row of Rₖ is still there (in the
+        unpruned set). Let θ satisfy the kept rows and the box within ε. Claim: θ ∈ Sₖ for every
+        k with τₖ ≥ t', by induction from the newest threshold. A row i of Rₖ is kept (θ holds
+        it), or was dropped by a box Bₗ with τₗ ≥ tᵢ ≥ τₖ: if l < k, θ ∈ Sₗ ⊆ Bₗ by induction and
+        the row holds strictly at θ; if l = k, take p ∈ Sₖ (non-empty: Bₖ was found) and walk
+        from p to θ. If θ ∉ Sₖ the walk leaves Sₖ at a point e where some constraint of Sₖ is
+        active and then increases; it is not a row dropped by Bₖ (those are strictly inside Bₖ ⊇
+        Sₖ ∋ e), nor any other row (θ holds them, and a linear constraint increasing past its
+        bound at e exceeds it at θ), nor a box side (likewise): a contradiction. So θ ∈ Sₖ ⊆ Bₖ
+        and every row dropped by Bₖ holds strictly at θ. Rows added later are kept rows, and
+        ε' ≤ ε only shrinks the sets, so membership within tol' is unchanged.
         """
-        if self._m == self._n_prior:
-            return 0
-        box = self.bounding_box(solver, tol=tol, enlarge=tol)
-        if box.lower is None:
-            return 0  # empty set: nothing can be proven redundant
-        mid = 0.5 * (box.lower + box.upper)
-        half = 0.5 * (box.upper - box.lower)
+        tol = tolerance(tol)
         p, m = self._n_prior, self._m
-        G, h = self._G[p:m], self._h[p:m]
-        worst_on_box = G @ mid + np.abs(G) @ half
-        margin = 1e-12 + 1e-12 * np.abs(h)
-        redundant = (worst_on_box < h - margin) & (self._kappa[p:m] > 0)
-        redundant |= (self._kappa[p:m] == 0) & (h >= 0)
+        if m == p:
+            return 0
+        stamps = np.where(np.isnan(self._t[p:m]), np.inf, self._t[p:m])
+        redundant = self._constant_rows_that_hold(p, m)
+        constant = self._kappa[p:m] == 0
+        epsilon = tol * self.length_scale
+        for threshold in _prune_thresholds(stamps):
+            eligible = (stamps <= threshold) & ~redundant & ~constant
+            if not eligible.any():
+                continue
+            members = stamps >= threshold
+            subset = self._restricted(members)
+            box = subset.bounding_box(solver, tol=tol, enlarge=epsilon + subset._exact_pad(epsilon))
+            if box.lower is None:
+                continue  # Sₖ empty or unproven: it cannot drop anything
+            redundant |= eligible & self._strictly_inside(box.lower, box.upper, p, m)
         dropped = int(np.count_nonzero(redundant))
         if dropped:
             self._compact(np.concatenate([np.ones(p, dtype=bool), ~redundant]))
             self._pruned_level = self._level
         return dropped
+
+    def _constant_rows_that_hold(self, p: int, m: int) -> np.ndarray:
+        """g = 0 rows whose right-hand side ĉ + level·ŵ is ≥ 0 in exact arithmetic."""
+        holds = np.zeros(m - p, dtype=bool)
+        level = Fraction(self._level)
+        for i in np.flatnonzero(self._kappa[p:m] == 0):
+            rhs = Fraction(float(self._c[p + i])) + level * Fraction(float(self._w[p + i]))
+            holds[i] = rhs >= 0
+        return holds
+
+    def _restricted(self, data_rows: np.ndarray) -> HalfspaceSet:
+        """A copy holding the prior rows and the data rows selected by the mask."""
+        keep = np.concatenate([np.ones(self._n_prior, dtype=bool), data_rows])
+        rows = self.rows()
+        subset = Rows(*(getattr(rows, name)[keep] for name in ("G", "c", "w", "norm", "t",
+                                                                "tag")))
+        other = HalfspaceSet(self._lower, self._upper, capacity=max(subset.G.shape[0], 16))
+        other._load_rows(subset, self._n_prior, self._level, None)
+        return other
+
+    def _exact_pad(self, epsilon: float) -> float:
+        """Extra enlargement so the LPs' float rows (ĥ, lower − ε) contain the exact relaxed
+        set that ``contains`` decides: a few eps of every right-hand side and bound."""
+        m = self._m
+        rhs_size = float(np.max(np.abs(self._c[:m]) + self._level * self._w[:m], initial=0.0))
+        bound_size = float(np.max(np.maximum(np.abs(self._lower), np.abs(self._upper))))
+        return 8.0 * _EPS * (rhs_size + bound_size + epsilon)
+
+    def _strictly_inside(self, lower, upper, p: int, m: int) -> np.ndarray:
+        """Rows p:m whose maximum over the box [lower, upper], plus its rounding bound, is
+        below the right-hand side: they hold strictly on the box in exact arithmetic."""
+        G, h = self._G[p:m], self._h[p:m]
+        highest = np.maximum(G * lower, G * upper).sum(axis=1)
+        corner = float(np.max(np.maximum(np.abs(lower), np.abs(upper))))
+        bound = (self._rounding_factor()
+                 * (np.sqrt(self._n) * corner + np.abs(self._c[p:m])
+                    + self._level * np.abs(self._w[p:m]))
+                 + _TINY)
+        return (highest + bound < h) & (self._kappa[p:m] > 0)
 
     # ------------------------------------------------------------------ persistence
     def save(self, path) -> None:
@@ -537,30 +764,148 @@ class HalfspaceSet(BoxPrior):
 
     @classmethod
     def load(cls, path) -> HalfspaceSet:
+        """Read a file written by ``save``. Every array and header field is checked (shapes,
+        dtypes, NaN/inf, unit rows, counts, levels); a file that fails any check raises
+        ``InvalidInputError`` naming the field, so a loaded set holds what ``save`` can write."""
+        header, arrays = _read_archive(path)
         try:
-            loaded = np.load(Path(path), allow_pickle=False)
-        except (OSError, ValueError) as exc:
-            raise InvalidInputError(f"{path}: not a saved HalfspaceSet ({exc})") from exc
-        if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
-            raise InvalidInputError(f"{path}: not a saved HalfspaceSet (not an .npz archive)")
-        try:
-            with loaded as data:
-                header = json.loads(str(data["header"]))
-                arrays = {k: data[k] for k in ("lower", "upper", "G", "c", "w", "norm", "t",
-                                               "tag")}
-        except (OSError, KeyError, ValueError) as exc:
-            raise InvalidInputError(f"{path}: not a saved HalfspaceSet ({exc})") from exc
-        if not isinstance(header, dict):
-            raise InvalidInputError(f"{path}: not a saved HalfspaceSet (header is not a mapping)")
-        if header.get("format") != _FORMAT or header.get("version") != _FORMAT_VERSION:
-            raise InvalidInputError(f"{path}: unsupported format {header.get('format')!r} "
-                                    f"version {header.get('version')!r}")
-        S = cls(arrays["lower"], arrays["upper"], capacity=max(arrays["G"].shape[0], 16))
-        S._load_rows(Rows(arrays["G"], arrays["c"], arrays["w"], arrays["norm"], arrays["t"],
-                          arrays["tag"].astype(np.int64)),
-                     int(header["n_prior"]), float(header["level"]), header["pruned_level"])
+            return cls._from_checked(header, arrays)
+        except InvalidInputError as exc:
+            raise InvalidInputError(f"{path}: not a valid saved HalfspaceSet: {exc}") from exc
+
+    @classmethod
+    def _from_checked(cls, header: dict, arrays: dict) -> HalfspaceSet:
+        unknown = sorted(set(header) - _HEADER_KEYS)
+        missing = sorted(_HEADER_KEYS - set(header))
+        if unknown or missing:
+            raise InvalidInputError(f"header keys: unknown {unknown}, missing {missing}")
+        n = _header_int(header, "n", minimum=1)
+        lower = _float_array(arrays, "lower", (n,))
+        upper = _float_array(arrays, "upper", (n,))
+        if not (np.isfinite(lower).all() and np.isfinite(upper).all()):
+            raise InvalidInputError("lower/upper contain NaN or inf")
+        if np.any(lower > upper):
+            raise InvalidInputError(f"lower exceeds upper at coordinates "
+                                    f"{np.flatnonzero(lower > upper)[:5].tolist()}")
+        G = _float_array(arrays, "G", None, ndim=2)
+        if G.shape[1] != n:
+            raise InvalidInputError(f"G has {G.shape[1]} columns, header n = {n}")
+        m = G.shape[0]
+        c, w, norm, t = (_float_array(arrays, name, (m,)) for name in ("c", "w", "norm", "t"))
+        tag = arrays["tag"]
+        if tag.dtype.kind not in "iu" or tag.shape != (m,):
+            raise InvalidInputError(f"tag must be {m} integers, got dtype {tag.dtype} shape "
+                                    f"{tag.shape}")
+        for name, values in (("G", G), ("c", c), ("w", w), ("norm", norm)):
+            bad = np.flatnonzero(~np.isfinite(values).reshape(m, -1).all(axis=1))
+            if bad.size:
+                raise InvalidInputError(f"{name} holds NaN or inf in rows {bad[:5].tolist()}")
+        if np.isinf(t).any():
+            raise InvalidInputError(f"t holds ±inf in rows "
+                                    f"{np.flatnonzero(np.isinf(t))[:5].tolist()} "
+                                    "(NaN means unstamped)")
+        if (w < 0).any():
+            raise InvalidInputError(f"w is negative in rows {np.flatnonzero(w < 0)[:5].tolist()}")
+        if not (norm > 0).all():
+            raise InvalidInputError(f"norm is not positive in rows "
+                                    f"{np.flatnonzero(~(norm > 0))[:5].tolist()}")
+        length = np.sqrt(np.einsum("ij,ij->i", G, G))
+        zero = length == 0
+        unit = np.abs(length - 1.0) <= _UNIT_SLACK * (n + 2) * _EPS
+        if not (unit | zero).all():
+            raise InvalidInputError(f"G rows {np.flatnonzero(~(unit | zero))[:5].tolist()} are "
+                                    "neither unit vectors nor zero")
+        if (zero & (norm != 1.0)).any():
+            raise InvalidInputError(f"zero G rows "
+                                    f"{np.flatnonzero(zero & (norm != 1.0))[:5].tolist()} "
+                                    "must have norm 1 (κ = 0 rows)")
+        n_prior = _header_int(header, "n_prior", minimum=0)
+        if n_prior > m:
+            raise InvalidInputError(f"n_prior = {n_prior} exceeds the {m} stored rows")
+        if (w[:n_prior] != 0).any():
+            raise InvalidInputError("prior rows must be hard (w = 0)")
+        level = _header_level(header, "level")
+        pruned_level = header["pruned_level"]
+        if pruned_level is not None:
+            pruned_level = _header_level(header, "pruned_level")
+            if pruned_level != level:
+                raise InvalidInputError(f"pruned_level {pruned_level} differs from level {level}")
+        S = cls(lower, upper, capacity=max(m, 16))
+        S._load_rows(Rows(G, c, w, norm, t, tag.astype(np.int64)), n_prior, level, pruned_level)
         return S
 
     def __repr__(self) -> str:
         return (f"HalfspaceSet(n={self._n}, rows={self._m}, prior_rows={self._n_prior}, "
                 f"level={self._level:g})")
+
+
+def _prune_thresholds(stamps: np.ndarray) -> list[float]:
+    """+inf if some row is unstamped, then up to 8 quantiles of the finite stamps (newest
+    first, the oldest always included so the oldest rows can use every row)."""
+    finite = np.unique(stamps[np.isfinite(stamps)])
+    if finite.size > _PRUNE_THRESHOLDS:
+        picks = np.unique(np.round(np.linspace(0, finite.size - 1, _PRUNE_THRESHOLDS)))
+        finite = finite[picks.astype(int)]
+    thresholds = finite[::-1].tolist()
+    return ([np.inf] if np.isinf(stamps).any() else []) + thresholds
+
+
+def _read_archive(path) -> tuple[dict, dict]:
+    """The JSON header and the arrays of a saved set; anything else is InvalidInputError."""
+    try:
+        loaded = np.load(Path(path), allow_pickle=False)
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet ({exc})") from exc
+    if not isinstance(loaded, np.lib.npyio.NpzFile):  # a bare .npy array
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet (not an .npz archive)")
+    try:
+        with loaded as data:
+            names = set(data.files)
+            if names != _ARRAY_KEYS:
+                raise InvalidInputError(
+                    f"{path}: not a saved HalfspaceSet (arrays: unknown "
+                    f"{sorted(names - _ARRAY_KEYS)}, missing {sorted(_ARRAY_KEYS - names)})")
+            arrays = {name: data[name] for name in sorted(_ARRAY_KEYS)}
+    except (OSError, ValueError, EOFError, KeyError, zipfile.BadZipFile, zlib.error) as exc:
+        if isinstance(exc, InvalidInputError):
+            raise
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet (unreadable: {exc})") from exc
+    raw = arrays.pop("header")
+    if raw.shape != () or raw.dtype.kind != "U":
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet (header is not a JSON string)")
+    try:
+        header = json.loads(str(raw))
+    except ValueError as exc:
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet (header: {exc})") from exc
+    if not isinstance(header, dict):
+        raise InvalidInputError(f"{path}: not a saved HalfspaceSet (header is not a mapping)")
+    if header.get("format") != _FORMAT or header.get("version") != _FORMAT_VERSION \
+            or isinstance(header.get("version"), bool | float):
+        raise InvalidInputError(f"{path}: unsupported format {header.get('format')!r} "
+                                f"version {header.get('version')!r}")
+    return header, arrays
+
+
+def _header_int(header: dict, name: str, *, minimum: int) -> int:
+    value = header[name]
+    if isinstance(value, bool) or not isinstance(value, int) or value < minimum:
+        raise InvalidInputError(f"header {name} must be an integer ≥ {minimum}, got {value!r}")
+    return value
+
+
+def _header_level(header: dict, name: str) -> float:
+    value = header[name]
+    if isinstance(value, bool) or not isinstance(value, int | float) \
+            or not (np.isfinite(value) and value >= 0):
+        raise InvalidInputError(f"header {name} must be a finite number ≥ 0, got {value!r}")
+    return float(value)
+
+
+def _float_array(arrays: dict, name: str, shape, *, ndim: int = 1) -> np.ndarray:
+    value = arrays[name]
+    if value.dtype.kind != "f" or value.ndim != ndim or (shape is not None
+                                                         and value.shape != shape):
+        expected = f"shape {shape}" if shape is not None else f"{ndim}-D"
+        raise InvalidInputError(f"{name} must be a float array of {expected}, got dtype "
+                                f"{value.dtype} shape {value.shape}")
+    return value.astype(float)
