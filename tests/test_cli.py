@@ -30,7 +30,7 @@ def test_list_names_the_robot_arm_and_the_solvers(capsys):
     (["--set", "unfalsified.lambda=fast"], "expected float"),
     (["--set", "nonsense"], "expects key=value"),
     (["--solver", "gurobi-ish"], "unknown solver 'gurobi-ish'; available: daqp, clarabel"),
-    (["--set", "unfalsified.empty_policy=maybe"], "unfalsified.empty_policy = 'maybe': expected one of"),
+    (["--set", "unfalsified.empty_policy=maybe"], "empty_policy = 'maybe': expected one of"),
     (["--set", "actuator.bandwidths_hz=[-5.0]"], "bandwidths must be positive"),
 ])
 def test_bad_input_exits_non_zero_with_one_line(tmp_path, capsys, args, fragment):
@@ -254,3 +254,13 @@ def test_summary_names_the_requested_solver_and_the_backends_that_answered(
     assert summary["solvers_answered"] == answered
     if solver is not None:
         assert answered == [solver]
+
+
+def test_bench_out_pointing_at_a_file_is_a_one_line_error(tmp_path, capsys):
+    afile = tmp_path / "report.md"
+    afile.write_text("", encoding="utf-8")
+    err = one_line_error(capsys, ["bench", "--quick", "--quiet", "--out", str(afile)])
+    assert "exists and is not a folder" in err
+    err = one_line_error(capsys, ["bench", "--quick", "--quiet", "--seed", "-2",
+                                  "--out", str(tmp_path / "b")])
+    assert "--seed must be a non-negative integer" in err and not (tmp_path / "b").exists()

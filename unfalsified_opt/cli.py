@@ -40,7 +40,10 @@ def _parser() -> argparse.ArgumentParser:
 def _bench(args) -> int:
     from .bench import run_bench
 
-    result = run_bench(args.out, quick=args.quick, seed=args.seed, progress=not args.quiet)
+    if args.seed < 0:
+        raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
+    result = run_bench(_output_folder(args.out), quick=args.quick, seed=args.seed,
+                       progress=not args.quiet)
     if not args.quiet:
         for h in result["headline"]:
             print(f"n={h['n']} rows={h['rows']}: engine {h['engine_default_s'] * 1e3:.3f} ms, "
