@@ -544,9 +544,11 @@ def test_prune_drops_exactly_the_redundant_rows():
     S.add_halfspaces([[1.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0], [0.0, 0.0]],
                      [1.0, 5.0, 100.0, 2.0, 3.0], t=[0.0, 1.0, 2.0, 3.0, 4.0])
     before = S.copy()
-    assert S.prune() == 3  # θ₁ ≤ 5, θ₁ + θ₂ ≤ 100 and the zero row hold on the whole set
-    assert S.n_prior == 1 and S.n_constraints == 3
-    np.testing.assert_array_equal(S.rows().t, [np.nan, 0.0, 3.0])
+    # θ₁ + θ₂ ≤ 100 and the zero row hold on the whole box. θ₁ ≤ 5 (t = 1) holds on the set only
+    # because of θ₁ ≤ 1 (t = 0), an older row that forget_before may drop: it stays.
+    assert S.prune() == 2
+    assert S.n_prior == 1 and S.n_constraints == 4
+    np.testing.assert_array_equal(S.rows().t, [np.nan, 0.0, 1.0, 3.0])
     grid = np.stack(np.meshgrid(np.linspace(-11, 11, 45), np.linspace(-11, 11, 45)), -1)
     for theta in grid.reshape(-1, 2):
         assert S.contains(theta) == before.contains(theta)
