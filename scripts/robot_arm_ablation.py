@@ -1,18 +1,31 @@
 """Ablation and sensitivity of the robot-arm remedies for actuator lag → docs/robot-arm-ablation.md.
 
-    python scripts/robot_arm_ablation.py [--out docs/robot-arm-ablation.md]
+    python scripts/robot_arm_ablation.py                    # the committed page, ≈ 3 min
+    python scripts/robot_arm_ablation.py --spread 0         # nominal tables only, ≈ 30 s
+    python scripts/robot_arm_ablation.py --perturbation 1e-15 --out /tmp/ablation.md
 
 Every row is a full 5 s run of the unfalsified controller for the three actuator cases; the
-Slotine–Li rows are the baseline. Nothing here is tuned after the fact: the table is what the
+Slotine–Li row is the baseline. Nothing here is tuned after the fact: the tables are what the
 listed configurations measure.
+
+With ``--spread N`` (default 5) every cell is run N more times from an initial state
+q(0)·(1 + ε·z), z ~ N(0, I) drawn from ``numpy.random.default_rng(seed)`` (the same N draws for
+every cell), and a second pair of tables gives the nominal value with the range over the
+perturbed runs and how many of them took a different sequence of events. The lag cases switch
+between qualitatively different event histories under perturbations far below any physical
+tolerance, so a single run is not a reproducible number there; the spread is.
 """
 
 from __future__ import annotations
 
 import argparse
+import copy
 import itertools
 import math
+import time
 from pathlib import Path
+
+import numpy as np
 
 from unfalsified_opt.config import apply_overrides, load_config
 from unfalsified_opt.scenarios.robot_arm import ArmCase, case_metrics, simulate_case
@@ -33,7 +46,51 @@ ABLATION = [
      ["unfalsified.relax_selection=least_level"]),
     ("default with reset on emptiness", ["unfalsified.empty_policy=reset"]),
 ]
+MARGINS = [(f"{selection}, {margin}",
+            [f"unfalsified.selection={selection}", f"unfalsified.relax_margin={margin}"])
+           for selection, margin in itertools.product(("chebyshev", "deep_projection"),
+                                                      (0.25, 0.5, 1.0, 2.0, 4.0))]
 BANDWIDTHS = (math.inf, 20.0, 5.0)
+SPREAD = 5
+PERTURBATION = 1e-6
+HEAD = "| {} | ideal | 20 Hz | 5 Hz |\n|---|---|---|---|"
+
+EXPLANATION = """\
+## Reproducibility
+
+The 5 Hz cells are not robust numbers. A falsification event replaces θ̂, the torque steps, the
+5 Hz actuator cannot follow it, and the next samples decide whether the set is falsified again,
+emptied (a relaxation to a new level) or left alone; one event that goes the other way changes
+every later set, level and θ̂. Measured on the "+ inertia prior" 5 Hz cell (commit a0fe2b5):
+
+- Perturbing q(0) by a relative 1e-15 (a few ulps) changes no event: the joint angles of the
+  perturbed and the nominal run differ by about 1e-13 rad at 1 s, 1e-7 at 3 s and 1e-5 at 5 s,
+  and the table's digits do not move. With 1e-9 the event times shift by 1 ms near 4.5 s and
+  the RMS error moves by up to 1.5 %. With 1e-6 an event at 2.525 s becomes an emptying instead
+  of a falsification in two of five runs, and the RMS error of q1 falls from 0.63 to 0.37–0.48
+  rad. The same holds for 1e-15 perturbations of d̄.
+- A different but equally valid answer of the event solve has the same effect: the Clarabel-only
+  chain (`--solver clarabel`) gives 0.437, 0.384 rad; 2032, 1073 N·m for that cell, the default
+  DAQP→Clarabel chain 0.633, 0.588 rad; 4806, 2956 N·m. So does a code change that moves the
+  selected θ̂ by the solver's tolerance, which is what made the first committed table stale: it
+  was generated with the code of a6e63a3 (the "+ inertia prior" 5 Hz cell 0.419, 0.373 rad;
+  1803, 1015 N·m, reproduced exactly with that code); 0445ef7 (no QP polishing of active-set
+  answers) moved four other cells and b534269 (iterative refinement in the working-set loop)
+  moved that one to 0.633, 0.588 rad; 4806, 2956 N·m, the figures another machine reported.
+- The run does not depend on the BLAS kernel or thread count here: OpenBLAS with the SkylakeX,
+  Haswell or Sandybridge kernel (`OPENBLAS_CORETYPE`, checked with threadpoolctl), with or
+  without `OPENBLAS_L2_SIZE`, and with `OPENBLAS_NUM_THREADS=1` or 2 gives the same digits
+  (the Sandybridge kernel changes the last bits of θ̂, not the table).
+
+What to quote for the lag cases is therefore the spread below, not the single number: the
+qualitative findings (which configurations stay bounded, which remedy helps) hold across it.
+"""
+
+
+def _metrics(config: dict, bandwidth: float, controller: str, solver: str | None):
+    result = simulate_case(config, ArmCase(controller, bandwidth), solver=solver)
+    events = tuple((e.kind, round(e.t * 1e6)) for e in result.events)
+    return case_metrics(result, config), events
 
 
 def _cell(m: dict) -> str:
@@ -45,37 +102,126 @@ def _cell(m: dict) -> str:
     return f"{e[0]:.3f}, {e[1]:.3f} rad; {u[0]:.0f}, {u[1]:.0f} N·m{falsified}"
 
 
-def run_row(base: dict, overrides: list[str], controller: str = "unfalsified") -> list[str]:
+def _range(nominal: float, values: list[float], digits: int) -> str:
+    return f"{nominal:.{digits}f} [{min(values):.{digits}f}–{max(values):.{digits}f}]"
+
+
+def _spread_cell(nominal: dict, nominal_events: tuple, runs: list[tuple[dict, tuple]]) -> str:
+    """Nominal value [min–max over the perturbed runs] and how many runs changed their events."""
+    bounded = [m for m, _ in runs if m["bounded"]]
+    diverged = [m["diverged_at_s"] for m, _ in runs if not m["bounded"]]
+    parts = []
+    if bounded and nominal["bounded"]:
+        e = [m["rms_error_rad"] for m in bounded]
+        u = [m["rms_torque_nm"] for m in bounded]
+        parts.append(", ".join(_range(nominal["rms_error_rad"][j], [x[j] for x in e], 3)
+                               for j in range(2)) + " rad")
+        parts.append(", ".join(_range(nominal["rms_torque_nm"][j], [x[j] for x in u], 0)
+                               for j in range(2)) + " N·m")
+    elif bounded:
+        parts.append(f"nominal diverged {nominal['diverged_at_s']:.2f} s; bounded runs: q1 "
+                     + _range(bounded[0]["rms_error_rad"][0],
+                              [m["rms_error_rad"][0] for m in bounded], 3) + " rad")
+    if diverged:
+        parts.append(f"{len(diverged)}/{len(runs)} diverged {min(diverged):.2f}–"
+                     f"{max(diverged):.2f} s")
+    changed = [_first_difference(nominal_events, events) for _, events in runs]
+    changed = [t for t in changed if t is not None]
+    parts.append(f"events differ in {len(changed)}/{len(runs)}"
+                 + (f" (from {min(changed):.3f} s)" if changed else ""))
+    return "; ".join(parts)
+
+
+def _first_difference(a: tuple, b: tuple) -> float | None:
+    """Time (s) of the first event that differs in kind or sample between two runs."""
+    for (kind_a, t_a), (kind_b, t_b) in zip(a, b, strict=False):
+        if kind_a != kind_b or t_a != t_b:
+            return min(t_a, t_b) * 1e-6
+    if len(a) != len(b):
+        return (a[len(b)][1] if len(a) > len(b) else b[len(a)][1]) * 1e-6
+    return None
+
+
+def _perturbed(config: dict, z: np.ndarray, eps: float) -> dict:
+    config = copy.deepcopy(config)
+    q0 = np.asarray(config["plant"]["q0"], dtype=float)
+    config["plant"]["q0"] = (q0 * (1.0 + eps * z)).tolist()
+    return config
+
+
+def run_row(base: dict, overrides: list[str], args, draws: np.ndarray,
+            controller: str = "unfalsified") -> tuple[list[str], list[str]]:
+    """Nominal cells and (with draws) spread cells of one configuration, ideal/20 Hz/5 Hz."""
     config = apply_overrides(base, overrides)
-    return [_cell(case_metrics(simulate_case(config, ArmCase(controller, bw)), config))
-            for bw in BANDWIDTHS]
+    nominal_cells, spread_cells = [], []
+    for bandwidth in BANDWIDTHS:
+        nominal, events = _metrics(config, bandwidth, controller, args.solver)
+        nominal_cells.append(_cell(nominal))
+        if draws.size:
+            runs = [_metrics(_perturbed(config, z, args.perturbation), bandwidth, controller,
+                             args.solver) for z in draws]
+            spread_cells.append(_spread_cell(nominal, events, runs))
+    return nominal_cells, spread_cells
+
+
+def _table(title: str, rows: list[tuple[str, list[str]]]) -> list[str]:
+    return [HEAD.format(title)] + [f"| {label} | " + " | ".join(cells) + " |"
+                                   for label, cells in rows]
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/robot-arm-ablation.md"))
+    parser.add_argument("--spread", type=int, default=SPREAD,
+                        help="perturbed runs per cell (0: nominal tables only)")
+    parser.add_argument("--perturbation", type=float, default=PERTURBATION,
+                        help="relative size ε of the perturbation of q(0)")
+    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--solver", default=None,
+                        help="backend chain of the selection (default: the scenario's)")
     args = parser.parse_args()
+    if args.spread < 0 or not (math.isfinite(args.perturbation) and args.perturbation > 0):
+        parser.error("--spread must be ≥ 0 and --perturbation a positive number")
+    started = time.perf_counter()
+    draws = np.random.default_rng(args.seed).standard_normal((args.spread, 2))
     base = load_config("robot-arm")
-    head = "| configuration | ideal | 20 Hz | 5 Hz |\n|---|---|---|---|"
+    options = [f"--spread {args.spread}"] if args.spread != SPREAD else []
+    if args.spread and args.perturbation != PERTURBATION:
+        options.append(f"--perturbation {args.perturbation:g}")
+    if args.spread and args.seed != 0:
+        options.append(f"--seed {args.seed}")
+    if args.solver is not None:
+        options.append(f"--solver {args.solver}")
+    command = " ".join(["python scripts/robot_arm_ablation.py", *options])
+    ablation, margins = [], []
+    for label, overrides, controller, into in (
+            [("Slotine–Li baseline", [], "slotine_li", ablation)]
+            + [(label, overrides, "unfalsified", ablation) for label, overrides in ABLATION]
+            + [(label, overrides, "unfalsified", margins) for label, overrides in MARGINS]):
+        into.append((label, run_row(base, overrides, args, draws, controller)))
+        print(f"| {label} | " + " | ".join(into[-1][1][0]) + " |", flush=True)
     lines = ["# Robot arm: what each remedy for actuator lag contributes", "",
-             "Generated by `python scripts/robot_arm_ablation.py`. Each cell: RMS tracking error "
-             "q1, q2; RMS torque u1, u2; median falsifications per 0.5 s interval. "
-             "5 s runs, scenario defaults of `scenarios/robot-arm.toml` unless listed.", "",
-             "## Ablation", "", head]
-    lines.append("| Slotine–Li baseline | " + " | ".join(run_row(base, [], "slotine_li")) + " |")
-    for label, overrides in ABLATION:
-        lines.append(f"| {label} | " + " | ".join(run_row(base, overrides)) + " |")
-        print(lines[-1], flush=True)
-    lines += ["", "## Sensitivity to the relax margin (the one number chosen by measurement)", "",
-              "| selection, relax margin | ideal | 20 Hz | 5 Hz |", "|---|---|---|---|"]
-    for selection, margin in itertools.product(("chebyshev", "deep_projection"),
-                                               (0.25, 0.5, 1.0, 2.0, 4.0)):
-        overrides = [f"unfalsified.selection={selection}", f"unfalsified.relax_margin={margin}"]
-        lines.append(f"| {selection}, {margin} | " + " | ".join(run_row(base, overrides))
-                     + " |")
-        print(lines[-1], flush=True)
+             f"Generated by `{command}` (it prints its running time). Each cell: RMS "
+             "tracking error q1, q2; RMS torque u1, u2; median falsifications per 0.5 s "
+             "interval. 5 s runs, scenario defaults of `scenarios/robot-arm.toml` unless listed.",
+             "", "## Ablation", ""]
+    lines += _table("configuration", [(label, cells[0]) for label, cells in ablation])
+    lines += ["", "## Sensitivity to the relax margin (the one number chosen by measurement)", ""]
+    lines += _table("selection, relax margin", [(label, cells[0]) for label, cells in margins])
+    if args.spread:
+        lines += ["", EXPLANATION,
+                  f"## Spread over {args.spread} seeded perturbations of q(0) (relative "
+                  f"ε = {args.perturbation:g}, seed {args.seed})", "",
+                  "Each cell: nominal [min–max over the perturbed runs] of the RMS errors and "
+                  "torques, diverged runs, and in how many perturbed runs the sequence of "
+                  "events (kind and sample) differs from the nominal one, from the earliest "
+                  "such time.", ""]
+        lines += _table("configuration", [(label, cells[1]) for label, cells in ablation])
+        lines += [""]
+        lines += _table("selection, relax margin",
+                        [(label, cells[1]) for label, cells in margins])
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print(f"wrote {args.out}")
+    print(f"wrote {args.out} in {time.perf_counter() - started:.0f} s")
 
 
 if __name__ == "__main__":
