@@ -524,3 +524,17 @@ def test_bad_construction_is_refused(make, match):
 def test_worst_violation_accepts_numpy_integers_and_starts_past_the_end(small):
     assert small.worst_violation(np.zeros(2), start=np.int64(1))[1] == 1
     assert small.worst_violation(np.zeros(2), start=5) == (-np.inf, -1)
+
+
+def test_prune_strict_check_covers_the_rounding_far_from_the_origin():
+    # A row that cuts a corner of the box by about 1.6e-6, where computing its maximum over the
+    # box in floating point errs by about 1e-6: a fixed 1e-12 margin called it redundant.
+    lower = [9999999999.091991, 10000000000.495937]
+    upper = [9999999999.63333, 10000000002.126207]
+    S = HalfspaceSet.box(lower, upper)
+    S.add_halfspaces([[0.7071067811864804, -0.7071067811866146]], [-0.6112997716396076], t=0.0)
+    corner = np.array([upper[0], lower[1]])
+    assert stored_excess(S, 0, corner) > Fraction(1e-6)
+    assert not S.contains(corner, tol=0.0)
+    assert S.prune() == 0
+    assert not S.contains(corner, tol=0.0)
