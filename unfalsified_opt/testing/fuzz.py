@@ -17,7 +17,12 @@ exact rational arithmetic), REFUTED ("empty" although the oracle found a point s
 every raw row exactly), WRONG (a membership answer changed by prune/forget/set_level/save,
 a corrupted file accepted, "not empty" on a set empty by construction, a bounding box that
 misses an exact point of the set) and EXC (an exception other than the documented ones).
-Each failure is printed with its reproduction (``--seed S --index K``). Exit code 1 if any
+Backends: the default chain, every installed one, and "chaos" (a seeded liar around
+Clarabel: perturbed x called optimal, solver errors, false "infeasible", made-up multipliers),
+because no backend answer may be trusted unchecked. Documented outcomes that are not answers:
+InvalidInputError when a set refuses a row or a file ("rejected"), SolverBackendError
+("raised"), PruningError from set_level after prune. Each failure is printed with its
+reproduction (``--seed S --index K``). Exit code 1 if any
 must-be-0 count is nonzero.
 """
 
@@ -481,8 +486,52 @@ class Campaign:
                 "failures": [vars(f) | {"reproduce": f.reproduce()} for f in self.failures]}
 
 
+CHAOS = "chaos"
+
+
+class ChaosBackend:
+    """A seeded liar around a real backend (Clarabel), for the refine, fail and fallback paths:
+    each solve returns, at random, the true answer, a perturbed x still called optimal, a
+    solver error, a false "infeasible", or the true x with made-up multipliers. Whatever it
+    says, a certified θ must satisfy the raw rows and "empty" must be proven: the engine may
+    trust no backend answer unchecked."""
+
+    name = CHAOS
+
+    def __init__(self, seed: int):
+        from ..solvers import get_backend
+
+        self._inner = get_backend("clarabel")
+        self.capabilities = frozenset(self._inner.capabilities - {"warm_start"})
+        self._rng = np.random.default_rng(seed)
+
+    def solve(self, problem, warm=None):
+        import dataclasses
+
+        from ..solution import Status
+
+        raw = self._inner.solve(problem)
+        mode = self._rng.choice(["true", "perturbed", "error", "infeasible", "duals"],
+                                p=[0.5, 0.2, 0.1, 0.1, 0.1])
+        if mode == "error":
+            return dataclasses.replace(raw, status=Status.SOLVER_ERROR, x=None, duals=None,
+                                       vertex=False)
+        if mode == "infeasible":
+            return dataclasses.replace(raw, status=Status.INFEASIBLE, x=None, vertex=False,
+                                       duals=self._rng.uniform(0, 1, problem.n_rows))
+        if raw.x is None:
+            return raw
+        if mode == "perturbed":
+            x = raw.x + 10 ** self._rng.uniform(-9, 1) * (1 + np.abs(raw.x)) \
+                * self._rng.normal(size=raw.x.shape)
+            return dataclasses.replace(raw, status=Status.OPTIMAL, x=x, vertex=True)
+        if mode == "duals":
+            return dataclasses.replace(raw, duals=self._rng.uniform(0, 1, problem.n_rows))
+        return raw
+
+
 def polytope_backends() -> list:
-    return [None, *available_solvers()]
+    return [None, *available_solvers(), CHAOS]
 
 
 def quadratic_backends() -> list:
@@ -582,9 +631,10 @@ def _run_polytope(camp, gname, index, case: PolytopeCase, rng):
     span = case.upper - case.lower
     target = rng.uniform(case.lower - 0.5 * span, case.upper + 0.5 * span) \
         if case.target is None else case.target
-    for backend in polytope_backends():
-        for rule in POLYTOPE_RULES:
-            key = (gname, rule, _name(backend))
+    for name in polytope_backends():
+        for k, rule in enumerate(POLYTOPE_RULES):
+            key = (gname, rule, _name(name))
+            backend = ChaosBackend(1000 * index + k) if name == CHAOS else name
             try:
                 S = case.build()
             except InvalidInputError:
