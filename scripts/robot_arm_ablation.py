@@ -51,6 +51,7 @@ MARGINS = [(f"{selection}, {margin}",
            for selection, margin in itertools.product(("chebyshev", "deep_projection"),
                                                       (0.25, 0.5, 1.0, 2.0, 4.0))]
 BANDWIDTHS = (math.inf, 20.0, 5.0)
+COLUMNS = ("ideal", "20 Hz", "5 Hz")
 SPREAD = 5
 PERTURBATION = 1e-6
 HEAD = "| {} | ideal | 20 Hz | 5 Hz |\n|---|---|---|---|"
@@ -58,31 +59,43 @@ HEAD = "| {} | ideal | 20 Hz | 5 Hz |\n|---|---|---|---|"
 EXPLANATION = """\
 ## Reproducibility
 
-The 5 Hz cells are not robust numbers. A falsification event replaces θ̂, the torque steps, the
-5 Hz actuator cannot follow it, and the next samples decide whether the set is falsified again,
-emptied (a relaxation to a new level) or left alone; one event that goes the other way changes
-every later set, level and θ̂. Measured on the "+ inertia prior" 5 Hz cell (commit a0fe2b5):
+Some lag cells are not robust numbers. A falsification event replaces θ̂, the torque steps, the
+lagging actuator cannot follow it, and the next samples decide whether the set is falsified
+again, emptied (a relaxation to a new level) or left alone; one event that goes the other way
+changes every later set, level and θ̂. Measured on the "+ inertia prior" 5 Hz cell at commit
+a0fe2b5 with `python scripts/robot_arm_drift.py` (`--perturbation`, `--perturb d_bar`,
+`--solver` as named):
 
-- Perturbing q(0) by a relative 1e-15 (a few ulps) changes no event: the joint angles of the
-  perturbed and the nominal run differ by about 1e-13 rad at 1 s, 1e-7 at 3 s and 1e-5 at 5 s,
-  and the table's digits do not move. With 1e-9 the event times shift by 1 ms near 4.5 s and
-  the RMS error moves by up to 1.5 %. With 1e-6 an event at 2.525 s becomes an emptying instead
-  of a falsification in two of five runs, and the RMS error of q1 falls from 0.63 to 0.37–0.48
-  rad. The same holds for 1e-15 perturbations of d̄.
+- A relative 1e-15 perturbation of q(0) (a few ulps) or of d̄ changes no event: the joint angles
+  of the perturbed and the nominal run differ by about 1e-10 rad at 1 s, 1e-7 at 3 s and 1e-5 at
+  5 s, and the table's digits do not move. With 1e-9 the event times shift by 1 ms near 4.5 s
+  and the RMS error moves by up to 1.5 %. With 1e-6 (the spread below) three of five runs take
+  another event history from about 2.52 s (a falsification becomes an emptying), and the RMS
+  error of q1 ranges over 0.37–0.64 rad.
 - A different but equally valid answer of the event solve has the same effect: the Clarabel-only
   chain (`--solver clarabel`) gives 0.437, 0.384 rad; 2032, 1073 N·m for that cell, the default
   DAQP→Clarabel chain 0.633, 0.588 rad; 4806, 2956 N·m. So does a code change that moves the
-  selected θ̂ by the solver's tolerance, which is what made the first committed table stale: it
-  was generated with the code of a6e63a3 (the "+ inertia prior" 5 Hz cell 0.419, 0.373 rad;
-  1803, 1015 N·m, reproduced exactly with that code); 0445ef7 (no QP polishing of active-set
-  answers) moved four other cells and b534269 (iterative refinement in the working-set loop)
-  moved that one to 0.633, 0.588 rad; 4806, 2956 N·m, the figures another machine reported.
-- The run does not depend on the BLAS kernel or thread count here: OpenBLAS with the SkylakeX,
-  Haswell or Sandybridge kernel (`OPENBLAS_CORETYPE`, checked with threadpoolctl), with or
-  without `OPENBLAS_L2_SIZE`, and with `OPENBLAS_NUM_THREADS=1` or 2 gives the same digits
-  (the Sandybridge kernel changes the last bits of θ̂, not the table).
+  selected θ̂ within the solver's tolerance, which is what made the first committed table stale:
+  it was generated with the code of a6e63a3 (that cell 0.419, 0.373 rad; 1803, 1015 N·m, which
+  that code still reproduces exactly); 0445ef7 (no QP polishing of active-set answers) moved four
+  other cells, and b534269 (iterative refinement in the working-set loop) moved this one to
+  0.633, 0.588 rad; 4806, 2956 N·m, the figures another 2-core machine reported.
+- The run does not depend on the BLAS kernel or thread count: OpenBLAS with the SkylakeX,
+  Haswell or Sandybridge kernel (`OPENBLAS_CORETYPE`, checked with threadpoolctl, which the
+  drift script prints), with or without `OPENBLAS_L2_SIZE`, and with `OPENBLAS_NUM_THREADS=1`
+  or 2 gives the same digits (the Sandybridge kernel changes the last bits of θ̂, not the table).
 
-What to quote for the lag cases is therefore the spread below, not the single number: the
+The old table and the kernel comparison, by command:
+
+```bash
+git worktree add /tmp/a6e a6e63a3
+git show 0be19d2:scripts/robot_arm_ablation.py > /tmp/ablation_0be19d2.py
+PYTHONPATH=/tmp/a6e python /tmp/ablation_0be19d2.py --out /tmp/a6e.md   # = the table of 0be19d2
+git show 0be19d2:docs/robot-arm-ablation.md | diff - /tmp/a6e.md
+OPENBLAS_CORETYPE=Haswell OPENBLAS_NUM_THREADS=1 python scripts/robot_arm_drift.py --runs 1
+```
+
+For the cells listed below the spread, quote the spread, not the single number; the
 qualitative findings (which configurations stay bounded, which remedy helps) hold across it.
 """
 
@@ -102,34 +115,38 @@ def _cell(m: dict) -> str:
     return f"{e[0]:.3f}, {e[1]:.3f} rad; {u[0]:.0f}, {u[1]:.0f} N·m{falsified}"
 
 
-def _range(nominal: float, values: list[float], digits: int) -> str:
-    return f"{nominal:.{digits}f} [{min(values):.{digits}f}–{max(values):.{digits}f}]"
+def _value(nominal: float, values: list[float], digits: int) -> str:
+    """The nominal value, with [min–max] over every run when the printed digits differ."""
+    low, high = f"{min(values):.{digits}f}", f"{max(values):.{digits}f}"
+    return f"{nominal:.{digits}f}" + ("" if low == high else f" [{low}–{high}]")
 
 
-def _spread_cell(nominal: dict, nominal_events: tuple, runs: list[tuple[dict, tuple]]) -> str:
-    """Nominal value [min–max over the perturbed runs] and how many runs changed their events."""
-    bounded = [m for m, _ in runs if m["bounded"]]
-    diverged = [m["diverged_at_s"] for m, _ in runs if not m["bounded"]]
+def _spread_cell(nominal: dict, nominal_events: tuple,
+                 runs: list[tuple[dict, tuple]]) -> tuple[str, int]:
+    """The cell over the nominal and the perturbed runs, and how many changed their events."""
+    every = [nominal] + [m for m, _ in runs]
+    bounded = [m for m in every if m["bounded"]]
+    diverged = [m["diverged_at_s"] for m in every if not m["bounded"]]
     parts = []
     if bounded and nominal["bounded"]:
-        e = [m["rms_error_rad"] for m in bounded]
-        u = [m["rms_torque_nm"] for m in bounded]
-        parts.append(", ".join(_range(nominal["rms_error_rad"][j], [x[j] for x in e], 3)
-                               for j in range(2)) + " rad")
-        parts.append(", ".join(_range(nominal["rms_torque_nm"][j], [x[j] for x in u], 0)
-                               for j in range(2)) + " N·m")
+        for key, digits, unit in (("rms_error_rad", 3, "rad"), ("rms_torque_nm", 0, "N·m")):
+            parts.append(", ".join(_value(nominal[key][j], [m[key][j] for m in bounded], digits)
+                                   for j in range(2)) + f" {unit}")
     elif bounded:
-        parts.append(f"nominal diverged {nominal['diverged_at_s']:.2f} s; bounded runs: q1 "
-                     + _range(bounded[0]["rms_error_rad"][0],
-                              [m["rms_error_rad"][0] for m in bounded], 3) + " rad")
+        errors = [m["rms_error_rad"][0] for m in bounded]
+        parts.append(f"bounded in {len(bounded)}/{len(every)}: q1 {min(errors):.3f}–"
+                     f"{max(errors):.3f} rad")
     if diverged:
-        parts.append(f"{len(diverged)}/{len(runs)} diverged {min(diverged):.2f}–"
-                     f"{max(diverged):.2f} s")
-    changed = [_first_difference(nominal_events, events) for _, events in runs]
-    changed = [t for t in changed if t is not None]
-    parts.append(f"events differ in {len(changed)}/{len(runs)}"
-                 + (f" (from {min(changed):.3f} s)" if changed else ""))
-    return "; ".join(parts)
+        when = (f"{diverged[0]:.2f} s" if f"{min(diverged):.2f}" == f"{max(diverged):.2f}"
+                else f"{min(diverged):.2f}–{max(diverged):.2f} s")
+        parts.append(f"diverged {when} in {len(diverged)}/{len(every)}")
+    changed = [t for t in (_first_difference(nominal_events, events) for _, events in runs)
+               if t is not None]
+    if changed:
+        parts.append(f"events differ in {len(changed)}/{len(runs)} from {min(changed):.3f} s")
+    elif nominal_events:
+        parts.append("same events in every run")
+    return "; ".join(parts), len(changed)
 
 
 def _first_difference(a: tuple, b: tuple) -> float | None:
@@ -150,18 +167,29 @@ def _perturbed(config: dict, z: np.ndarray, eps: float) -> dict:
 
 
 def run_row(base: dict, overrides: list[str], args, draws: np.ndarray,
-            controller: str = "unfalsified") -> tuple[list[str], list[str]]:
-    """Nominal cells and (with draws) spread cells of one configuration, ideal/20 Hz/5 Hz."""
+            controller: str = "unfalsified") -> tuple[list[str], list[str], list[str]]:
+    """Nominal cells, spread cells (with draws) and the actuators whose events changed."""
     config = apply_overrides(base, overrides)
-    nominal_cells, spread_cells = [], []
-    for bandwidth in BANDWIDTHS:
+    nominal_cells, spread_cells, changed = [], [], []
+    for bandwidth, column in zip(BANDWIDTHS, COLUMNS, strict=True):
         nominal, events = _metrics(config, bandwidth, controller, args.solver)
         nominal_cells.append(_cell(nominal))
         if draws.size:
             runs = [_metrics(_perturbed(config, z, args.perturbation), bandwidth, controller,
                              args.solver) for z in draws]
-            spread_cells.append(_spread_cell(nominal, events, runs))
-    return nominal_cells, spread_cells
+            cell, n_changed = _spread_cell(nominal, events, runs)
+            spread_cells.append(cell)
+            if n_changed:
+                changed.append(column)
+    return nominal_cells, spread_cells, changed
+
+
+def _changed_sentence(rows: list, spread: int) -> str:
+    changed = [f"{label} at {column}" for label, (_, _, columns) in rows for column in columns]
+    if not changed:
+        return f"No cell changed its sequence of events in any of the {spread} perturbed runs."
+    return ("Cells whose sequence of events changed in at least one perturbed run (the others "
+            "are the same in every run): " + "; ".join(changed) + ".")
 
 
 def _table(title: str, rows: list[tuple[str, list[str]]]) -> list[str]:
@@ -203,7 +231,8 @@ def main() -> None:
     lines = ["# Robot arm: what each remedy for actuator lag contributes", "",
              f"Generated by `{command}` (it prints its running time). Each cell: RMS "
              "tracking error q1, q2; RMS torque u1, u2; median falsifications per 0.5 s "
-             "interval. 5 s runs, scenario defaults of `scenarios/robot-arm.toml` unless listed.",
+             f"interval. {float(base['simulation']['duration']):g} s runs, scenario defaults of "
+             "`scenarios/robot-arm.toml` unless listed.",
              "", "## Ablation", ""]
     lines += _table("configuration", [(label, cells[0]) for label, cells in ablation])
     lines += ["", "## Sensitivity to the relax margin (the one number chosen by measurement)", ""]
@@ -212,10 +241,11 @@ def main() -> None:
         lines += ["", EXPLANATION,
                   f"## Spread over {args.spread} seeded perturbations of q(0) (relative "
                   f"ε = {args.perturbation:g}, seed {args.seed})", "",
-                  "Each cell: nominal [min–max over the perturbed runs] of the RMS errors and "
-                  "torques, diverged runs, and in how many perturbed runs the sequence of "
-                  "events (kind and sample) differs from the nominal one, from the earliest "
-                  "such time.", ""]
+                  "Each cell: the nominal RMS errors and torques, with [min–max] over the "
+                  "nominal and the perturbed runs where their printed digits differ; diverged "
+                  "runs; and in how many perturbed runs the sequence of events (kind and "
+                  "sample) differs from the nominal one, from the earliest such time.", "",
+                  _changed_sentence(ablation + margins, args.spread), ""]
         lines += _table("configuration", [(label, cells[1]) for label, cells in ablation])
         lines += [""]
         lines += _table("selection, relax margin",

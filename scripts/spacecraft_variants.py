@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
@@ -59,6 +60,8 @@ VARIANTS = [
      _bands(18, 0.15, 4.0, [*SLEWS_25, 12.5])),
     ("design", "modal fraction μ = 0.3", 0, ["plant.modal_fraction=0.3", *NO_MC], {}),
     ("selection", "no band tests", 0, ["unfalsified.bands_hz=[]", *NO_MC], {}),
+    ("selection", "projection without margin", 0,
+     ["unfalsified.selection=projection", "unfalsified.selection_margin=0", *NO_MC], {}),
     ("selection", "projection with selection_margin", 0,
      ["unfalsified.selection=projection", *NO_MC], {}),
 ]
@@ -91,21 +94,30 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--group", choices=GROUPS, action="append",
                         help="run only this group (repeatable; default: all)")
+    parser.add_argument("--out", type=Path, default=None,
+                        help="keep each variant's run directory under this one (NN_group), "
+                             "e.g. for scripts/spacecraft_doc_numbers.py")
     args = parser.parse_args()
     groups = set(args.group or GROUPS)
     base = load_config("spacecraft")
     started = time.perf_counter()
-    for group, label, seed, overrides, replaced in VARIANTS:
+    for number, (group, label, seed, overrides, replaced) in enumerate(VARIANTS):
         if group not in groups:
             continue
         config = apply_overrides(base, overrides)
         for section, values in replaced.items():
             config[section].update(values)
-        with tempfile.TemporaryDirectory() as out:
+        if args.out is None:
+            with tempfile.TemporaryDirectory() as out:
+                summary = run(config, out, seed=seed, plot=False, quiet=True)
+            kept = ""
+        else:
+            out = args.out / f"{number:02d}_{group}"
             summary = run(config, out, seed=seed, plot=False, quiet=True)
+            kept = f" → {out}"
         channels = "; ".join(_channel(m) for m in summary["channels"].values())
         print(f"[{group}] {label}: {channels}; {_monte_carlo(summary['monte_carlo'])} "
-              f"({summary['wall_time_s']:.0f} s)", flush=True)
+              f"({summary['wall_time_s']:.0f} s){kept}", flush=True)
     print(f"done in {time.perf_counter() - started:.0f} s")
 
 
