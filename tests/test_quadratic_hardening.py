@@ -395,3 +395,57 @@ def test_bad_options_raise_invalid_input_saying_what_to_fix(disc_set, call, matc
     with pytest.raises(InvalidInputError, match=match):
         call(disc_set)
     np.testing.assert_array_equal(disc_set.rows().Q, before)
+
+
+def test_far_box_rows_are_stored_as_given_not_as_cancelled():
+    # on a box near 1.9e9 the centred constant term cancels from ~1e19 to ~1e2: in plain
+    # floating point the stored ball moved by tens of θ units, and a proven "empty" of the
+    # stored rows was wrong about the given ones (fuzz q_far_box, seed 3, index 42)
+    from fractions import Fraction
+
+    o = 1.9e9 + 0.123
+    S = QuadraticSet.box([o - 1e3], [o + 1e3])
+    assert S.origin[0] == o
+    c = o + 0.5
+    C = c * c - 100.0  # rounded: the given row is (θ − c)² ≤ c² − C, whatever that is
+    S.add_quadratic([[1.0]], [c], C)
+    radius2 = Fraction(c) ** 2 - Fraction(C)
+    for theta in np.linspace(o - 40.0, o + 40.0, 801):
+        exact = (Fraction(theta) - Fraction(c)) ** 2 - radius2
+        if abs(exact) > 1e-6 * radius2:  # away from the boundary, in the row's own units
+            assert S.contains([theta]) == (exact < 0), theta
+
+
+def test_projection_onto_a_set_without_interior_returns_a_certified_point():
+    # the slab θ₁ = 0.2 exactly: no strictly interior start for the barrier; before, the
+    # answer carried no point at all
+    S = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
+    S.add_halfspaces([[1.0, 0.0], [-1.0, 0.0]], [0.2, -0.2])
+    result = S.project([0.9, 0.5])
+    assert result.status == Status.OPTIMAL_INACCURATE and result.ok
+    assert S.certify(result.theta).certified and result.theta[0] == pytest.approx(0.2, abs=1e-8)
+    assert result.figure == pytest.approx(np.linalg.norm(S.to_coordinates(result.theta)
+                                                         - S.to_coordinates([0.9, 0.5])))
+
+
+def test_rows_symmetric_up_to_round_off_keep_their_exact_quadratic_form_on_a_far_box():
+    # A₁₂ and A₂₁ differ in the last digit; (A + Aᵀ)/2 rounds, and the rounding times
+    # θ₁θ₂ ≈ 6e13 moved the centred row by 2e-8 (normalised): a projection certified with
+    # max_violation 0 violated the row as given (Hypothesis, test_quadratic_properties)
+    from fractions import Fraction
+
+    lower = np.array([122867.61704781823, -500984920.5860931])
+    upper = np.array([122867.97105959893, -500483637.7738368])
+    A = np.array([[620.6743790564364, -8.658252159582394e-05],
+                  [-8.658252159582395e-05, 5.421576277453376e-10]])
+    B = np.array([76304236.26155709, -10.909681402664994])
+    C = 9380794766060.822
+    S = QuadraticSet.box(lower, upper)
+    S.add_quadratic(A, B, C)
+    rho = S.describe_row(0)[2]
+    rng = np.random.default_rng(0)
+    for theta in rng.uniform(lower, upper, size=(200, 2)):
+        x = [Fraction(v) for v in theta]
+        exact = (sum(Fraction(A[i, j]) * x[i] * x[j] for i in range(2) for j in range(2))
+                 - 2 * sum(Fraction(B[i]) * x[i] for i in range(2)) + Fraction(C))
+        assert abs(float(exact) / rho - S.values(theta)[0]) <= S.rounding_bound(theta)

@@ -326,7 +326,10 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
     if deep.status == Status.INFEASIBLE:
         return Solution(Status.INFEASIBLE, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started, message=deep.message)
-    if not deep.ok or deep.figure <= 0:
+    if deep.ok and deep.figure <= 0:
+        return _not_nearest(S, point, deep, name, started,
+                            "the set has no interior point to start the projection from", tol)
+    if not deep.ok:
         return Solution(Status.UNDECIDED, None, float("nan"), "distance", name,
                         total_time=time.perf_counter() - started,
                         message="no strictly interior point found to start from, and no "
@@ -339,9 +342,9 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
     x = np.clip(S.to_coordinates(deep.theta), geo.lo + inset, geo.hi - inset)
     vals = geo.values(x)
     if np.max(vals, initial=-np.inf) >= 0:
-        return Solution(Status.UNDECIDED, None, float("nan"), "distance", name,
-                        total_time=time.perf_counter() - started,
-                        message="the deepest point lies on the box and no interior start exists")
+        return _not_nearest(S, point, deep, name, started,
+                            "the deepest point lies on the box and no interior start exists",
+                            tol)
     ws = initial_working_set(-vals, deep.working_set)
     stats = _Stats(n_solves=deep.n_solves, iterations=deep.iterations,
                    solve_time=deep.solve_time)
@@ -387,3 +390,18 @@ def project(S, theta, *, solver=None, tol=1e-8, margin: float = 0.0) -> Solution
                     max_violation=check.max_violation, working_set=trim(ws, -vals),
                     total_time=time.perf_counter() - started,
                     message="local (convex–concave procedure)" if np.any(geo.kind == 3) else "")
+
+
+def _not_nearest(S, point, deep, name, started, why, tol) -> Solution:
+    """The certified deepest point in place of the projection, when the barrier has no
+    strictly interior start (a set with empty interior): a point of the set, certified on
+    itself, but not proven nearest, hence ``optimal_inaccurate``."""
+    check = S.certify(deep.theta, tol)
+    distance = float(np.linalg.norm(S.to_coordinates(deep.theta) - S.to_coordinates(point)))
+    return Solution(Status.OPTIMAL_INACCURATE, deep.theta, distance, "distance", name,
+                    solve_time=deep.solve_time, iterations=deep.iterations,
+                    n_solves=deep.n_solves, certified=check.certified,
+                    max_violation=check.max_violation, working_set=deep.working_set,
+                    total_time=time.perf_counter() - started,
+                    message=f"{why}: the certified deepest point is returned (a point of the "
+                            "set, not proven nearest)")

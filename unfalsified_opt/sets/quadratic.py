@@ -76,6 +76,27 @@ _FORMAT_VERSION = 2
 _EPS = np.finfo(float).eps
 
 
+def _two_sum(a, b):
+    """(s, e) with s = fl(a + b) and s + e = a + b exactly (Knuth)."""
+    s = a + b
+    v = s - a
+    return s, (a - (s - v)) + (b - v)
+
+
+def _split(a):
+    c = 134217729.0 * a  # 2²⁷ + 1
+    hi = c - (c - a)
+    return hi, a - hi
+
+
+def _two_product(a, b):
+    """(p, e) with p = fl(a·b) and p + e = a·b exactly (Dekker; no overflow below 1e300)."""
+    p = a * b
+    a_hi, a_lo = _split(a)
+    b_hi, b_lo = _split(b)
+    return p, ((a_hi * b_hi - p) + a_hi * b_lo + a_lo * b_hi) + a_lo * b_lo
+
+
 def default_origin(lower: np.ndarray, upper: np.ndarray) -> np.ndarray:
     """o per coordinate: 0 when [lower, upper] contains 0 or lies within one box width of it,
     else the centre of the side (see the module docstring)."""
@@ -259,7 +280,10 @@ class QuadraticSet(BoxPrior):
                 f"{SYMMETRY_TOL:g} · max|A| = {SYMMETRY_TOL * size[i]:.3g}; pass the "
                 "symmetric part (A + Aᵀ)/2 if that is what you mean"
             )
-        return 0.5 * (A + A.transpose(0, 2, 1)), B, C
+        # not symmetrised here: (A + Aᵀ)/2 rounds, and on a box far from 0 that rounding of
+        # the cross terms times θᵢθⱼ ≈ 1e13 would move the row; _normalise keeps the given
+        # quadratic form exact where it matters (the centred constant and linear terms)
+        return A, B, C
 
     def _append(self, Q, kind, t, tag, prior: bool) -> slice:
         if prior and self._rows.m > self._n_prior:
@@ -284,7 +308,11 @@ class QuadraticSet(BoxPrior):
         zero = ~np.any(Q != 0, axis=(1, 2))
         _, e_given = np.frexp(np.where(zero, 1.0, np.max(np.abs(Q), axis=(1, 2))))
         Q = np.ldexp(Q, -e_given[:, None, None])
-        Q = np.einsum("ji,mjk,kl->mil", self._T, Q, self._T)
+        if np.any(self._origin != 0):
+            Q = self._centre(Q)
+        else:  # T is diagonal: one rounding per entry, and no cancellation
+            d = np.append(self._scale, 1.0)
+            Q = Q * d[None, :, None] * d[None, None, :]
         Q = 0.5 * (Q + Q.transpose(0, 2, 1))
         with np.errstate(over="ignore", invalid="ignore"):
             size = np.max(np.abs(Q), axis=(1, 2))
@@ -306,6 +334,45 @@ class QuadraticSet(BoxPrior):
         Q[~zero] /= norm[~zero, None, None]
         rho[zero] = 1.0  # an exactly zero row holds everywhere; kept, with value 0
         return Q, rho
+
+    def _centre(self, Q: np.ndarray) -> np.ndarray:
+        """TᵀQT for a nonzero origin, with the last row and column in double-double (the A
+        block is symmetrised by the caller).
+
+        Shifting the origin is where the digits go: on a box near 1e9 the constant term
+        oᵀAo + 2qᵀo + c of a row cancels from about 1e18 down to the box's own size, and in
+        plain floating point the stored row would no longer be the row given (a proven
+        "empty" about the stored row would then be wrong about the user's). With
+        u = Ao + q and c' = oᵀu + qᵀo + c accumulated as error-free sums and products
+        (TwoSum, Dekker's TwoProduct) the error is about eps·|result| + eps²·Σ|terms|. The
+        loops run over the n + 1 entries of a row, vectorised over the rows.
+        """
+        n = self._n
+        o, d = self._origin, self._scale
+        A, q, c = Q[:, :n, :n], Q[:, :n, n], Q[:, n, n]
+        out = np.empty_like(Q)
+        out[:, :n, :n] = A * d[None, :, None] * d[None, None, :]
+        # u = ½(A + Aᵀ)o + q, from both triangles as given (halving is exact), so that
+        # oᵀu = oᵀAo exactly even when A is symmetric only up to round-off
+        u_hi, u_lo = q.copy(), np.zeros_like(q)
+        for j in range(n):
+            for column in (A[:, :, j], A[:, j, :]):
+                p, e = _two_product(column, o[j])
+                u_hi, s = _two_sum(u_hi, 0.5 * p)
+                u_lo += s + 0.5 * e
+        c_hi, c_lo = c.copy(), np.zeros_like(c)
+        for i in range(n):
+            p, e = _two_product(u_hi[:, i], o[i])
+            c_hi, s = _two_sum(c_hi, p)
+            c_lo += s + e + u_lo[:, i] * o[i]
+            p, e = _two_product(q[:, i], o[i])
+            c_hi, s = _two_sum(c_hi, p)
+            c_lo += s + e
+        b = (u_hi + u_lo) * d[None, :]
+        out[:, :n, n] = b
+        out[:, n, :n] = b
+        out[:, n, n] = c_hi + c_lo
+        return out
 
     def _classify(self, A_scaled: np.ndarray) -> np.ndarray:
         eig = np.linalg.eigvalsh(A_scaled)
