@@ -253,7 +253,7 @@ def test_corrupt_files_raise_invalid_input(data):
         path = Path(tmp) / "set.npz"
         S.save(path)
         accepted = []
-        for name, content in fuzz._corruptions(path, HalfspaceSet):
+        for name, content in fuzz.corruptions(path):
             bad = Path(tmp) / "bad.npz"
             bad.write_bytes(content)
             try:

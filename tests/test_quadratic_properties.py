@@ -214,7 +214,7 @@ def test_save_load_round_trip_and_corrupt_files(drawn):
             assert loaded.contains(p) == S.contains(p)
             assert loaded.values(p).tobytes() == S.values(p).tobytes()
         accepted = []
-        for name, content in fuzz._corruptions(path, QuadraticSet):
+        for name, content in fuzz.corruptions(path):
             bad = Path(tmp) / "bad.npz"
             bad.write_bytes(content)
             try:

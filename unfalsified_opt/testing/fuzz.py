@@ -774,7 +774,7 @@ def _save_load(camp, key, index, S, cls, case, rng):
     _compare_membership(camp, key, index, loaded, S, _probe_points(case, rng), "save then load")
 
 
-def _corruptions(path: Path, cls) -> list[tuple[str, bytes]]:
+def corruptions(path: Path) -> list[tuple[str, bytes]]:
     """(name, file bytes) of corrupted copies of a saved set: truncations; NaN, a wrong
     length or fractional values in each stored array; every header field set to "abc", and
     ``n_prior`` beyond the row count."""
@@ -815,7 +815,7 @@ def _corrupt_load(camp, key, index, S, cls):
     with tempfile.TemporaryDirectory() as tmp:
         path = Path(tmp) / "set.npz"
         S.save(path)
-        for name, content in _corruptions(path, cls):
+        for name, content in corruptions(path):
             bad = Path(tmp) / "bad.npz"
             bad.write_bytes(content)
             camp.tally(key, "answers")
