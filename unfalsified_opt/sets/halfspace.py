@@ -537,7 +537,7 @@ class HalfspaceSet(BoxPrior):
         box, violated = self._violated(theta, tau)
         records: list[Violation] = []
         for j in np.flatnonzero(box):
-            d = float(max(self._lower[j] - theta[j], theta[j] - self._upper[j]))
+            d = float(np.maximum(self._lower[j] - theta[j], theta[j] - self._upper[j]))
             records.append(Violation(-1, float("nan"), -1, d, d, int(j)))
         rows = self._arrays()
         v = rows.G @ theta - rows.h
