@@ -538,3 +538,39 @@ def test_prune_strict_check_covers_the_rounding_far_from_the_origin():
     assert not S.contains(corner, tol=0.0)
     assert S.prune() == 0
     assert not S.contains(corner, tol=0.0)
+
+
+def test_prune_then_forget_on_far_scaled_near_parallel_rows():
+    # The generators property tests tend to assume away: a box far from the origin, rows scaled
+    # by 10**U(−150, 150), duplicated and nearly parallel rows, and probes on the boundaries.
+    rng = np.random.default_rng(77)
+    total_dropped = 0
+    for trial in range(6):
+        centre = rng.uniform(-1e9, 1e9, size=2)
+        S = HalfspaceSet.box(centre - 3.0, centre + 3.0)
+        rows, rhs = [], []
+        for _ in range(12):
+            a = rng.normal(size=2)
+            a /= np.linalg.norm(a)
+            offset = rng.uniform(0.5, 4.0)
+            for twist in (0.0, 1e-9, 0.0):  # a duplicate and a nearly parallel copy
+                g = a + twist * rng.normal(size=2)
+                rows.append(g * 10.0 ** rng.uniform(-150, 150))
+                rhs.append((g @ centre + offset * np.linalg.norm(g)) * rows[-1][0] / g[0])
+        stamps = rng.integers(0, 10, size=len(rows)).astype(float)
+        S.add_halfspaces(np.array(rows), np.array(rhs), t=stamps)
+        original = S.copy()
+        total_dropped += S.prune()
+        probes = centre + rng.uniform(-3.2, 3.2, size=(150, 2))
+        G = original.rows().G
+        h = original.rows().c
+        on_rows = [centre + x for x in rng.uniform(-3, 3, size=(50, 2))]
+        for i, p in zip(rng.integers(0, len(G), size=50), on_rows, strict=True):
+            probes = np.vstack([probes, p + (h[i] - G[i] @ p) * G[i]])  # onto row i's boundary
+        for cutoff in (0.0, 3.5, 7.5, 11.0):
+            for T in (S, original):
+                T.forget_before(cutoff)
+            for p in probes:
+                for tol in (0.0, DEFAULT_TOL):
+                    assert S.contains(p, tol) == original.contains(p, tol), (trial, cutoff, p)
+    assert total_dropped > 0
