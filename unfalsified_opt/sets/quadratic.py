@@ -74,6 +74,7 @@ _FORMAT_VERSION = 2
 """Version 2 stores the origin; version-1 files (origin 0) still load."""
 
 _EPS = np.finfo(float).eps
+_SAFE_LOW, _SAFE_HIGH = 2.0**-500, 2.0**500
 
 
 def _two_sum(a, b):
@@ -170,6 +171,10 @@ class QuadraticSet(BoxPrior):
         self._T[np.arange(n), np.arange(n)] = scale
         self._T[:n, n] = origin
         self._T[n, n] = 1.0
+        self._centred = bool(np.any(origin != 0))
+        self._d_homogeneous = np.append(scale, 1.0)
+        with np.errstate(over="ignore"):  # d ≳ 1e154: rows then take the scaled path
+            self._d_outer = self._d_homogeneous[:, None] * self._d_homogeneous[None, :]
         self._rows = GrowableRows({"Q": ((k, k), float), "rho": ((), float),
                                    "kind": ((), np.int8), "t": ((), float),
                                    "tag": ((), np.int64)}, max(int(capacity), 16))
@@ -305,22 +310,33 @@ class QuadraticSet(BoxPrior):
         three factors; a row whose transformed entries are not finite, or all underflow to
         zero, or whose ρ leaves the floating-point range, is refused by its index.
         """
-        zero = ~np.any(Q != 0, axis=(1, 2))
-        _, e_given = np.frexp(np.where(zero, 1.0, np.max(np.abs(Q), axis=(1, 2))))
+        m = Q.shape[0]
+        if not self._centred:
+            # the common case in a few NumPy calls: when every transformed row's largest entry
+            # lies in [2⁻⁵⁰⁰, 2⁵⁰⁰] its norm can neither overflow nor underflow unscaled
+            with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+                direct = Q * self._d_outer
+                direct = 0.5 * (direct + direct.transpose(0, 2, 1))
+                size = np.max(np.abs(direct.reshape(m, -1)), axis=1)
+            if np.all((size >= _SAFE_LOW) & (size <= _SAFE_HIGH)):
+                rho = np.sqrt(np.einsum("mij,mij->m", direct, direct))
+                direct /= rho[:, None, None]
+                return direct, rho
+        given = np.max(np.abs(Q.reshape(m, -1)), axis=1)
+        zero = given == 0
+        _, e_given = np.frexp(np.where(zero, 1.0, given))
         Q = np.ldexp(Q, -e_given[:, None, None])
-        if np.any(self._origin != 0):
-            Q = self._centre(Q)
-        else:  # T is diagonal: one rounding per entry, and no cancellation
-            d = np.append(self._scale, 1.0)
-            Q = Q * d[None, :, None] * d[None, None, :]
-        Q = 0.5 * (Q + Q.transpose(0, 2, 1))
-        with np.errstate(over="ignore", invalid="ignore"):
-            size = np.max(np.abs(Q), axis=(1, 2))
-        degenerate = ~zero & ~(np.isfinite(size) & (size > 0))
-        _, e_coord = np.frexp(np.where(degenerate | zero, 1.0, size))
-        Q = np.ldexp(Q, -e_coord[:, None, None])
-        norm = np.sqrt(np.einsum("mij,mij->m", Q, Q))
-        with np.errstate(over="ignore", under="ignore"):
+        with np.errstate(over="ignore", invalid="ignore", under="ignore"):
+            if self._centred:
+                Q = self._centre(Q)
+            else:  # T is diagonal: no cancellation; d applied twice, as d² may overflow
+                Q = Q * self._d_homogeneous[None, :, None] * self._d_homogeneous[None, None, :]
+            Q = 0.5 * (Q + Q.transpose(0, 2, 1))
+            size = np.max(np.abs(Q.reshape(m, -1)), axis=1)
+            degenerate = ~zero & ~(np.isfinite(size) & (size > 0))
+            _, e_coord = np.frexp(np.where(degenerate | zero, 1.0, size))
+            Q = np.ldexp(Q, -e_coord[:, None, None])
+            norm = np.sqrt(np.einsum("mij,mij->m", Q, Q))
             rho = np.ldexp(norm, e_given + e_coord)
         degenerate |= ~zero & ~(np.isfinite(rho) & (rho > 0))
         if degenerate.any():
@@ -331,7 +347,7 @@ class QuadraticSet(BoxPrior):
                 f"norm leave the floating-point range (scale {self._scale.tolist()}); rescale "
                 "θ (a box of a more moderate size) or the row"
             )
-        Q[~zero] /= norm[~zero, None, None]
+        Q /= np.where(zero, 1.0, norm)[:, None, None]
         rho[zero] = 1.0  # an exactly zero row holds everywhere; kept, with value 0
         return Q, rho
 
@@ -458,10 +474,14 @@ class QuadraticSet(BoxPrior):
         error of at most 5 roundings. The value is a dot product of N terms Q̂_ij·φ̃_iφ̃_j,
         whose floating-point sum errs by at most γ_N Σ|Q̂_ij||φ̃_iφ̃_j| (γ_N = N·eps/(1−N·eps)).
         By Cauchy–Schwarz Σ|Q̂_ij||φ̃_iφ̃_j| ≤ ‖Q̂‖_F‖φ̃φ̃ᵀ‖_F = ‖φ̃‖² = 1 + ‖x‖² (‖Q̂‖_F = 1).
-        Together: |error| ≤ (N + 5)·eps·(1 + ‖x‖²) to first order; the factor 2 and the +4
-        cover the higher-order terms and the rounding of ‖Q̂‖_F itself. The bound is relative
-        to the rows as stored (the transformation TᵀQT/ρ of a given row rounds each entry once
-        more, and that is not included: see docs/engine.md, "Tolerance model").
+        Together: |error| ≤ (N + 5)·eps·(1 + ‖x‖²) to first order. Storing a row rounds each
+        entry of Q̂ at most about 4 times relative to itself (d_i·A_ij·d_j, the symmetrisation,
+        the division by the norm; the centred last row and column are accumulated in
+        double-double, see ``_centre``), which adds at most 4·eps·(1 + ‖x‖²) by the same
+        Cauchy–Schwarz step. 2(N + 4) ≥ N + 9 for every n ≥ 1, so r(θ) bounds the difference
+        between the computed value and the exact value of the row *as given*, divided by its
+        ρ, up to second-order terms (eps²·Σ|terms| of the centring, negligible unless
+        ‖o/d‖² approaches 1/eps: a box narrower than 1e-8 of its distance from 0).
         """
         x = (np.asarray(theta, dtype=float) - self._origin) / self._scale
         k = self._n + 1
@@ -728,37 +748,43 @@ def _field_error(path):
     return fail
 
 
+def _read_fields(data, fail) -> tuple[dict, dict[str, np.ndarray]]:
+    """The header and the arrays of an open archive, after checking which fields it holds."""
+    stored = set(data.files)
+    if "header" not in stored:
+        raise fail("header", "is missing")
+    raw_header = data["header"]
+    if raw_header.dtype.kind != "U" or raw_header.shape != ():
+        raise fail("header", "must be one JSON string")
+    header = json.loads(str(raw_header))
+    version = header.get("version") if isinstance(header, dict) else None
+    if version not in (1, _FORMAT_VERSION):
+        raise fail("version", f"must be 1 or {_FORMAT_VERSION}, got {version!r:.40}")
+    names = _ARRAYS + (("origin",) if version == 2 else ())
+    missing = [k for k in names if k not in stored]
+    if missing:
+        raise fail(missing[0], "is missing")
+    extra = sorted(stored - set(names) - {"header"})
+    if extra:
+        raise fail(extra[0], "is not a field of this format")
+    return header, {k: data[k] for k in names}
+
+
 def _read_archive(path) -> tuple[dict[str, np.ndarray], dict]:
     """The arrays and the checked header of a saved file (see ``QuadraticSet.load``)."""
     import zipfile
 
     fail = _field_error(path)
     try:
-        loaded = np.load(Path(path), allow_pickle=False)
-    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
-        raise InvalidInputError(f"{path}: not a saved QuadraticSet ({exc})") from exc
-    if not isinstance(loaded, np.lib.npyio.NpzFile):
-        raise InvalidInputError(f"{path}: not a saved QuadraticSet (not an .npz archive)")
-    try:
-        with loaded as data:
-            stored = set(data.files)
-            if "header" not in stored:
-                raise fail("header", "is missing")
-            raw_header = data["header"]
-            if raw_header.dtype.kind != "U" or raw_header.shape != ():
-                raise fail("header", "must be one JSON string")
-            header = json.loads(str(raw_header))
-            version = header.get("version") if isinstance(header, dict) else None
-            if version not in (1, _FORMAT_VERSION):
-                raise fail("version", f"must be 1 or {_FORMAT_VERSION}, got {version!r:.40}")
-            names = _ARRAYS + (("origin",) if version == 2 else ())
-            missing = [k for k in names if k not in stored]
-            if missing:
-                raise fail(missing[0], "is missing")
-            extra = sorted(stored - set(names) - {"header"})
-            if extra:
-                raise fail(extra[0], "is not a field of this format")
-            arrays = {k: data[k] for k in names}
+        # the file is opened here, not by np.load, which leaves it open when the archive is
+        # truncated
+        with open(Path(path), "rb") as fh:
+            loaded = np.load(fh, allow_pickle=False)
+            if not isinstance(loaded, np.lib.npyio.NpzFile):
+                raise InvalidInputError(
+                    f"{path}: not a saved QuadraticSet (not an .npz archive)")
+            with loaded as data:
+                header, arrays = _read_fields(data, fail)
     except (OSError, ValueError, EOFError, zipfile.BadZipFile, KeyError) as exc:
         if isinstance(exc, InvalidInputError):
             raise
