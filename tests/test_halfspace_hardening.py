@@ -574,3 +574,16 @@ def test_prune_then_forget_on_far_scaled_near_parallel_rows():
                 for tol in (0.0, DEFAULT_TOL):
                     assert S.contains(p, tol) == original.contains(p, tol), (trial, cutoff, p)
     assert total_dropped > 0
+
+
+def test_a_point_on_a_side_of_a_far_box_is_certified_and_one_ulp_beyond_is_not():
+    # lower − θ is one subtraction: exact on the side, so its rounding bound is relative to the
+    # result, not to |θ| ≈ 1e10 (eps·|θ| ≈ 2e-6 exceeded tol · L = 1e-8 and refused the side).
+    S = HalfspaceSet.box([1e10 - 1.0, -1.0], [1e10 + 1.0, 1.0])
+    on_side = np.array([1e10 - 1.0, 0.5])
+    cert = S.certify(on_side)
+    assert cert.certified and cert.max_violation == 0.0
+    assert S.contains(on_side, tol=0.0)
+    beyond = np.array([np.nextafter(1e10 - 1.0, 0.0), 0.5])  # about 1.9e-6 outside
+    assert not S.certify(beyond).certified and not S.contains(beyond)
+    assert [(r.row, r.coordinate) for r in S.violations(beyond)] == [(-1, 0)]

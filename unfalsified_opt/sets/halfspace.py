@@ -173,13 +173,21 @@ def _exact_row_excess(g, theta, c, w, level, tau: Fraction) -> bool:
 def _decide(computed: np.ndarray, bound: np.ndarray, tau: float, exact_excess) -> np.ndarray:
     """Which entries exceed τ in exact arithmetic, given computed values within ``bound`` of
     the exact ones: the float answer where it is clear, ``exact_excess(i)`` where it is not,
-    and True for NaN (a value that cannot be evaluated never passes)."""
+    and True for NaN (a value that cannot be evaluated never passes). Both tests are strict
+    because rounding is monotone: fl(x) > τ implies x > τ, and fl(x) < τ implies x < τ."""
     surely_over = computed - bound > tau
-    surely_within = computed + bound <= tau
+    surely_within = computed + bound < tau
     unclear = np.flatnonzero(~(surely_over | surely_within))
     for i in unclear:
         surely_over[i] = bool(np.isnan(computed[i])) or exact_excess(int(i))
     return surely_over
+
+
+def _box_rounding(excess: np.ndarray) -> np.ndarray:
+    """Bounds the rounding of a computed lower − θ or θ − upper: one subtraction of two floats
+    errs by at most eps/2 of its result (so a point on a side is exact however far the box is
+    from the origin); twice eps leaves room for the rounding of adding the bound."""
+    return 2.0 * _EPS * np.abs(excess)
 
 
 class HalfspaceSet(BoxPrior):
@@ -479,15 +487,11 @@ class HalfspaceSet(BoxPrior):
         rows = self._arrays()
         slack = rows.h - rows.G @ theta
         row_bound = np.max(self.rounding_bound(theta) - slack, initial=-np.inf)
-        box_bound = np.max(np.maximum(self._lower - theta, theta - self._upper)
-                           + self._box_rounding(theta))
+        box_excess = np.maximum(self._lower - theta, theta - self._upper)
+        box_bound = np.max(box_excess + _box_rounding(box_excess))
         worst = np.max([row_bound, box_bound, 0.0])  # np.max propagates NaN; Python max skips it
         certified = bool(worst <= tol * self.length_scale)
         return Certificate(certified, float(worst), slack)
-
-    def _box_rounding(self, theta: np.ndarray) -> np.ndarray:
-        """Bounds the rounding of lower − θ and θ − upper (half an eps of their size each)."""
-        return _EPS * (np.abs(theta) + np.maximum(np.abs(self._lower), np.abs(self._upper)))
 
     def _threshold(self, tol) -> float:
         return tolerance(tol) * self.length_scale
@@ -502,8 +506,8 @@ class HalfspaceSet(BoxPrior):
             return (Fraction(float(lower[j])) - x > exact_tau
                     or x - Fraction(float(upper[j])) > exact_tau)
 
-        box = _decide(np.maximum(lower - theta, theta - upper), self._box_rounding(theta), tau,
-                      box_excess)
+        excess = np.maximum(lower - theta, theta - upper)
+        box = _decide(excess, _box_rounding(excess), tau, box_excess)
         m, level = self._m, self._level
         G, c, w = self._G[:m], self._c[:m], self._w[:m]
 
