@@ -28,10 +28,20 @@ NO_MC = ["monte_carlo.draws=0"]
 SLEWS_25 = [200.0, 100.0, 50.0, 25.0]
 
 
-def _bands(count: int, top: float, quality: float, slews: list[float]) -> dict:
-    return {"unfalsified": {"bands_hz": np.geomspace(0.003, top, count).tolist(),
-                            "band_quality": quality},
-            "reference": {"slew_times": slews}}
+# the first redesign's bands (scenarios/spacecraft.toml at commit b21da0e)
+FIRST_REDESIGN_BANDS = [0.003, 0.006, 0.012, 0.024, 0.05, 0.1]
+
+
+def _bands(bands: list[float] | None, quality: float, slews: list[float]) -> dict:
+    """Band tests and slews replaced; ``bands=None`` keeps the default centres."""
+    replaced = {"unfalsified": {"band_quality": quality}, "reference": {"slew_times": slews}}
+    if bands is not None:
+        replaced["unfalsified"]["bands_hz"] = bands
+    return replaced
+
+
+def _geometric(count: int, top: float) -> list[float]:
+    return np.geomspace(0.003, top, count).tolist()
 
 
 # (group, label, seed, --set overrides, replaced values)
@@ -45,19 +55,20 @@ VARIANTS = [
     ("margin", "η = 0, noise off", 0, ["unfalsified.energy_margin=0", *NO_NOISE, *NO_MC], {}),
     ("margin", "η = 0, noise off, 3000 s", 0,
      ["unfalsified.energy_margin=0", "simulation.duration=3000", *NO_NOISE, *NO_MC], {}),
-    ("bands", "6 bands 0.003–0.1 Hz, Q = 1, slews to 25 s", 0, [], _bands(6, 0.1, 1.0, SLEWS_25)),
+    ("bands", "6 bands 0.003–0.1 Hz, Q = 1, slews to 25 s", 0, [],
+     _bands(FIRST_REDESIGN_BANDS, 1.0, SLEWS_25)),
     ("bands", "6 bands 0.003–0.1 Hz, Q = 1, slews to 12.5 s", 0, [],
-     _bands(6, 0.1, 1.0, [*SLEWS_25, 12.5])),
+     _bands(FIRST_REDESIGN_BANDS, 1.0, [*SLEWS_25, 12.5])),
     ("bands", "12 bands 0.003–0.1 Hz, Q = 1, slews to 25 s", 0, [],
-     _bands(12, 0.1, 1.0, SLEWS_25)),
+     _bands(_geometric(12, 0.1), 1.0, SLEWS_25)),
     ("bands", "12 bands 0.003–0.1 Hz, Q = 2, slews to 25 s", 0, [],
-     _bands(12, 0.1, 2.0, SLEWS_25)),
+     _bands(_geometric(12, 0.1), 2.0, SLEWS_25)),
     ("bands", "18 bands 0.003–0.15 Hz, Q = 4, slews to 25 s", 0, [],
-     _bands(18, 0.15, 4.0, SLEWS_25)),
+     _bands(None, 4.0, SLEWS_25)),
     ("bands", "34 bands 0.003–0.15 Hz, Q = 8, slews to 25 s", 0, [],
-     _bands(34, 0.15, 8.0, SLEWS_25)),
+     _bands(_geometric(34, 0.15), 8.0, SLEWS_25)),
     ("bands", "18 bands 0.003–0.15 Hz, Q = 4, slews to 12.5 s", 0, [],
-     _bands(18, 0.15, 4.0, [*SLEWS_25, 12.5])),
+     _bands(None, 4.0, [*SLEWS_25, 12.5])),
     ("design", "modal fraction μ = 0.3", 0, ["plant.modal_fraction=0.3", *NO_MC], {}),
     ("selection", "no band tests", 0, ["unfalsified.bands_hz=[]", *NO_MC], {}),
     ("selection", "projection without margin", 0,
