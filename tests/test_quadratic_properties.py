@@ -17,7 +17,6 @@ import tempfile
 from pathlib import Path
 
 import numpy as np
-import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 
@@ -131,14 +130,12 @@ def test_certified_points_satisfy_every_exact_constraint(drawn):
     certified_points_satisfy_every_exact_constraint(drawn)
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 9 item 5: pending fix. Shifting a row to centred coordinates computes its constant "
-    "oᵀAo − 2oᵀB + C in floats, with an error of about eps·|C| that the rounding bound does "
-    "not cover: box ±3.4e1 around (−5.7e5, 3.6e5, 1.1e5), one ellipsoid, project() certifies "
-    "a θ that exceeds the raw row by 1.3e-5·ρ (tol 1e-8)"))
 @settings(max_examples=25, **COMMON)
 @given(quadratic_sets(far=True))
 def test_certified_points_satisfy_every_exact_constraint_far_from_the_origin(drawn):
+    """Shifting a row to centred coordinates must keep its constant oᵀAo − 2oᵀB + C exact
+    enough: in floats it lost eps·|C|, and project() certified a θ 1.3e-5·ρ outside its row
+    (box ±34 around (−5.7e5, 3.6e5, 1.1e5), one ellipsoid; issue 9 item 5)."""
     certified_points_satisfy_every_exact_constraint(drawn)
 
 
