@@ -14,15 +14,15 @@ from ._figures import plt, save
 def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.ndarray:
     """Exact membership on a grid, from every stored row stamped at or before ``until``.
 
-    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = (θ/d, 1); the grid is evaluated in chunks as one matrix
+    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = ((θ − o)/d, 1) (``S.to_coordinates``); the grid is evaluated in chunks as one matrix
     product per chunk (rows × grid points)."""
     rows = S.rows()
     keep = rows.t <= until
     flat = rows.Q[keep].reshape(int(np.count_nonzero(keep)), -1)
     T1, T2 = np.meshgrid(theta1, theta2, indexing="ij")
-    phi = np.stack([T1.ravel() / S.scale[0], T2.ravel() / S.scale[1], np.ones(T1.size)], axis=1)
-    inside = (phi[:, 0] >= 0) & np.all((np.stack([T1.ravel(), T2.ravel()], 1) >= S.lower)
-                                       & (np.stack([T1.ravel(), T2.ravel()], 1) <= S.upper), 1)
+    points = np.stack([T1.ravel(), T2.ravel()], axis=1)
+    phi = np.hstack([S.to_coordinates(points), np.ones((T1.size, 1))])
+    inside = np.all((points >= S.lower) & (points <= S.upper), axis=1)
     for start in range(0, phi.shape[0], 400):
         chunk = phi[start:start + 400]
         outer = np.einsum("pi,pj->ijp", chunk, chunk).reshape(9, -1)
