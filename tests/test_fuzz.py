@@ -128,3 +128,17 @@ def test_a_wrong_certified_answer_is_counted(monkeypatch):
     assert ("q_far_box", "deepest_point") in bad  # 1e4 lies outside the ball
     refuted = {(f.generator, f.rule) for f in camp.failures if f.column == "REFUTED"}
     assert ("interior", "projection") in refuted
+
+
+@pytest.mark.xfail(strict=True, reason=(
+    "issue 9 item 3: pending fix. When the shrunk solve fails and emptiness is not proven, "
+    "select/projection.py (second _failure) and select/least_level.py (_failure(out.status)) "
+    "return the backend's own status, so a lying backend's 'infeasible' is reported unproven"))
+@pytest.mark.parametrize("index, generator", [(77, "thin"), (31, "zero_interior"),
+                                              (66, "near_parallel")])
+def test_a_lying_backend_cannot_make_a_set_empty(index, generator):
+    """Sets of the long campaign (seed 1) on which the chaos backend's false 'infeasible'
+    came through projection or least_level although the oracle has an exact point."""
+    camp = fuzz.Campaign(1)
+    fuzz.run_one(camp, generator, index)
+    assert camp.must_be_zero()["REFUTED"] == 0, _report(camp, "REFUTED")
