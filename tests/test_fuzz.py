@@ -130,10 +130,6 @@ def test_a_wrong_certified_answer_is_counted(monkeypatch):
     assert ("interior", "projection") in refuted
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "issue 9 item 3: pending fix. When the shrunk solve fails and emptiness is not proven, "
-    "select/projection.py (second _failure) and select/least_level.py (_failure(out.status)) "
-    "return the backend's own status, so a lying backend's 'infeasible' is reported unproven"))
 @pytest.mark.parametrize("index, generator", [(77, "thin"), (31, "zero_interior"),
                                               (66, "near_parallel")])
 def test_a_lying_backend_cannot_make_a_set_empty(index, generator):

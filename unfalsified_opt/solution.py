@@ -34,9 +34,10 @@ class Solution:
     was checked against every stored row and the box, and ``max_violation`` is the proven upper
     bound that check gave (the computed violation plus its floating-point rounding bound; see
     docs/engine.md, "Tolerance model"). ``status == "infeasible"`` is returned only with a proof
-    of emptiness; without one the status is ``undecided``. ``figure`` is the figure of merit named by
-    ``figure_name`` (Chebyshev radius, least level, projection distance, ...), recomputed from
-    all rows at the returned point wherever that is possible, not copied from the solver.
+    of emptiness; without one the status is ``undecided``. ``figure`` is the figure of merit
+    named by ``figure_name`` (Chebyshev radius, least level, projection distance, ...),
+    recomputed from all rows at the returned point wherever that is possible, not copied from
+    the solver.
     """
 
     status: Status

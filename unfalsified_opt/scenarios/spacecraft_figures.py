@@ -14,8 +14,8 @@ from ._figures import plt, save
 def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.ndarray:
     """Exact membership on a grid, from every stored row stamped at or before ``until``.
 
-    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = ((θ − o)/d, 1) (``S.to_coordinates``); the grid is evaluated in chunks as one matrix
-    product per chunk (rows × grid points)."""
+    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = ((θ − o)/d, 1) (``S.to_coordinates``); the grid is evaluated
+    in chunks as one matrix product per chunk (rows × grid points)."""
     rows = S.rows()
     keep = rows.t <= until
     flat = rows.Q[keep].reshape(int(np.count_nonzero(keep)), -1)

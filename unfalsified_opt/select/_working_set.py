@@ -65,6 +65,22 @@ def answered_by(*outcomes: Outcome) -> str:
     return "+".join(names) if names else "none"
 
 
+def timing(*outcomes: Outcome) -> dict:
+    """The Solution fields that add up over several working-set runs (solver names, times,
+    iterations, solves)."""
+    return dict(solver=answered_by(*outcomes),
+                setup_time=sum(o.setup_time for o in outcomes),
+                solve_time=sum(o.solve_time for o in outcomes),
+                iterations=sum(o.iterations for o in outcomes),
+                n_solves=sum(o.n_solves for o in outcomes))
+
+
+def unproven(status: Status) -> Status:
+    """A backend's status as a set query may report it without a proof: its "infeasible" is
+    only a claim, so it becomes ``undecided`` (emptiness is proven in ``emptiness.py``)."""
+    return Status.UNDECIDED if status == Status.INFEASIBLE else status
+
+
 def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) -> np.ndarray:
     """The ``size`` rows of smallest slack, plus a hint (e.g. the last event's working set)."""
     m = slack.shape[0]

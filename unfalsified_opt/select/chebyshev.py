@@ -195,10 +195,6 @@ def _result(status, theta, figure, outcomes, working_set, started, *, certified=
             max_violation=float("nan"), message="") -> Solution:
     return Solution(
         status=status, theta=theta, figure=float(figure), figure_name="radius",
-        solver=ws.answered_by(*outcomes),
-        setup_time=sum(o.setup_time for o in outcomes),
-        solve_time=sum(o.solve_time for o in outcomes),
-        iterations=sum(o.iterations for o in outcomes), certified=certified,
-        max_violation=max_violation, n_solves=sum(o.n_solves for o in outcomes),
-        working_set=working_set, total_time=time.perf_counter() - started, message=message,
+        certified=certified, max_violation=max_violation, working_set=working_set,
+        total_time=time.perf_counter() - started, message=message, **ws.timing(*outcomes),
     )

@@ -59,7 +59,7 @@ def least_level(S, *, solver=None, previous=None, tol=DEFAULT_TOL) -> Solution:
                                    min(box_margin, half_depth), tol)
         outcomes.append(out)
         if theta is None:
-            return _failure(out.status, float("nan"), outcomes, out, started,
+            return _failure(ws.unproven(out.status), float("nan"), outcomes, out, started,
                             f"{ws.answered_by(out)} returned {out.status}; the hard rows are "
                             f"consistent (phase-I depth {proof.depth:.3g})")
     excess = rows.G @ theta - rows.c
@@ -71,7 +71,7 @@ def least_level(S, *, solver=None, previous=None, tol=DEFAULT_TOL) -> Solution:
     return Solution(Status.OPTIMAL if optimal else Status.OPTIMAL_INACCURATE, theta, level,
                     "level", certified=certified, max_violation=worst,
                     working_set=ws.trim(out.working_set, tightness),
-                    total_time=time.perf_counter() - started, **_timing(outcomes))
+                    total_time=time.perf_counter() - started, **ws.timing(*outcomes))
 
 
 def _tightened_lp(S, backend, previous, row_margin, box_margin, tol):
@@ -121,14 +121,6 @@ def level_at(theta, excess, rounding, w, lower, upper) -> tuple[float, float]:
     return level, worst
 
 
-def _timing(outcomes) -> dict:
-    return dict(solver=ws.answered_by(*outcomes),
-                setup_time=sum(o.setup_time for o in outcomes),
-                solve_time=sum(o.solve_time for o in outcomes),
-                iterations=sum(o.iterations for o in outcomes),
-                n_solves=sum(o.n_solves for o in outcomes))
-
-
 def _failure(status, figure, outcomes, out, started, message) -> Solution:
     return Solution(status, None, figure, "level", message=message, working_set=out.working_set,
-                    total_time=time.perf_counter() - started, **_timing(outcomes))
+                    total_time=time.perf_counter() - started, **ws.timing(*outcomes))

@@ -66,7 +66,8 @@ def project(S, theta, *, solver=None, margin=DEFAULT_MARGIN, tol=DEFAULT_TOL) ->
                                             min(box_margin, half_depth), here.slack, tol)
         outcomes.append(out)
         if theta_out is None:
-            return _failure(out.status, float("nan"), outcomes, out.working_set, started,
+            return _failure(ws.unproven(out.status), float("nan"), outcomes, out.working_set,
+                            started,
                             f"{ws.answered_by(out)} returned {out.status} on a set that is not "
                             "empty (its phase-I point has depth "
                             f"{proof.depth:.3g})")
@@ -76,7 +77,7 @@ def project(S, theta, *, solver=None, margin=DEFAULT_MARGIN, tol=DEFAULT_TOL) ->
     return Solution(status, theta_out, float(np.linalg.norm(theta_out - point)), "distance",
                     certified=certificate.certified, max_violation=certificate.max_violation,
                     working_set=ws.trim(out.working_set, certificate.slack),
-                    total_time=time.perf_counter() - started, **_timing(outcomes))
+                    total_time=time.perf_counter() - started, **ws.timing(*outcomes))
 
 
 def _shrunk_projection(S, point, backend, row_margin, box_margin, slack0, tol):
@@ -100,15 +101,8 @@ def _shrunk_projection(S, point, backend, row_margin, box_margin, slack0, tol):
     return out, (None if out.x is None else point + sigma * out.x)
 
 
-def _timing(outcomes) -> dict:
-    return dict(solver=ws.answered_by(*outcomes),
-                setup_time=sum(o.setup_time for o in outcomes),
-                solve_time=sum(o.solve_time for o in outcomes),
-                iterations=sum(o.iterations for o in outcomes),
-                n_solves=sum(o.n_solves for o in outcomes))
-
 
 def _failure(status, figure, outcomes, working_set, started, message) -> Solution:
     return Solution(status, None, figure, "distance", working_set=working_set,
                     total_time=time.perf_counter() - started, message=message,
-                    **_timing(outcomes))
+                    **ws.timing(*outcomes))
