@@ -8,14 +8,14 @@ A backend that differs for a documented reason is listed in ``KNOWN_DIFFERENCES`
 asserts that the check still fails *honestly* (a non-solution status, never a wrong certified
 answer), so a difference that goes away, or turns into a wrong answer, is noticed.
 
-Problems (all in the θ-space of a ``HalfspaceSet``): a box, corner simplices in 2 and 3
-dimensions, a degenerate square (repeated rows, more active rows than variables at the centre),
-a thin slab (radius 5e-5 in a box of 10), disjoint slabs (empty at level 1, least level 2;
-every "infeasible" must carry a negative figure that a Farkas bound recomputed by the kit
-reproduces), and, for QP-capable backends, projections with known nearest points (including a
-narrow wedge far outside the engine's trust region), and for SOCP-capable backends intersections
-of discs and ellipses (largest inscribed ball with a known centre and radius, and a disjoint pair that must
-be reported infeasible).
+Problems (all in the θ-space of a ``HalfspaceSet``): a box, corner simplices in 2 and 3 dimensions,
+a degenerate square (repeated rows, more active rows than variables at the centre), a thin slab
+(radius 5e-5 in a box of 10), disjoint slabs (empty at level 1, least level 2; every "infeasible"
+must carry a negative figure that a Farkas bound recomputed by the kit reproduces), and, for
+QP-capable backends, projections with known nearest points (including a narrow wedge far outside the
+engine's trust region), and for SOCP-capable backends intersections of discs and ellipses (largest
+inscribed ball with a known centre and radius, and a disjoint pair that must be reported
+infeasible).
 """
 
 from __future__ import annotations
