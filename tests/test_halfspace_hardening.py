@@ -107,6 +107,7 @@ def test_rows_scaled_from_1e_minus_250_to_1e250_agree_with_exact_arithmetic():
     ids=["rhs-overflow", "norm-overflow", "slab-rhs-overflow", "slab-width-overflow",
          "slab-norm-overflow"],
 )
+@pytest.mark.filterwarnings("error::RuntimeWarning")  # the error names the row; no overflow noise
 def test_rows_that_stay_degenerate_after_scaling_are_refused(update, match):
     S = HalfspaceSet.box([-10.0, -10.0], [10.0, 10.0])
     S.add_slabs([[1.0, 1.0]], [0.0], [1.0], t=0.0)
@@ -118,6 +119,7 @@ def test_rows_that_stay_degenerate_after_scaling_are_refused(update, match):
     assert S.n_constraints == 3
 
 
+@pytest.mark.filterwarnings("error::RuntimeWarning")
 def test_a_level_that_overflows_a_right_hand_side_is_refused():
     S = HalfspaceSet.box([-10.0], [10.0])
     S.add_slabs([[1.0]], [0.0], [1e300])

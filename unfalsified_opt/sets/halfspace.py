@@ -150,8 +150,9 @@ def _normalise(G: np.ndarray, c: np.ndarray, w: np.ndarray):
     norm_scaled = np.sqrt(np.einsum("ij,ij->i", G_scaled, G_scaled))
     kappa = norm_scaled > 0
     safe = np.where(kappa, norm_scaled, 1.0)
-    return (G_scaled / safe[:, None], np.ldexp(c, -exponent) / safe,
-            np.ldexp(w, -exponent) / safe, np.ldexp(safe, exponent), kappa.astype(float))
+    with np.errstate(over="ignore"):  # an overflow is refused by the caller, with its row
+        return (G_scaled / safe[:, None], np.ldexp(c, -exponent) / safe,
+                np.ldexp(w, -exponent) / safe, np.ldexp(safe, exponent), kappa.astype(float))
 
 
 def _refuse_unstorable(finite: np.ndarray, what: str, fix: str) -> None:
@@ -183,6 +184,14 @@ def _decide(computed: np.ndarray, bound: np.ndarray, tau: float, exact_excess) -
     return surely_over
 
 
+def _length_scale(lower: np.ndarray, upper: np.ndarray) -> float:
+    half = float(np.max(0.5 * upper - 0.5 * lower))  # no overflow at ±1e308
+    if half > 0:
+        return half
+    size = float(np.max(np.maximum(np.abs(lower), np.abs(upper))))
+    return size if size > 0 else 1.0
+
+
 def _box_rounding(excess: np.ndarray) -> np.ndarray:
     """Bounds the rounding of a computed lower − θ or θ − upper: one subtraction of two floats
     errs by at most eps/2 of its result (so a point on a side is exact however far the box is
@@ -211,6 +220,8 @@ class HalfspaceSet(BoxPrior):
         self._lower = lower
         self._upper = upper
         self._n = lower.shape[0]
+        self._length_scale = _length_scale(lower, upper)  # the box never changes
+        self._rounding_factor = 4.0 * (self._n + 2) * _EPS
         self._m = 0
         self._n_prior = 0
         self._level = 1.0
@@ -281,7 +292,8 @@ class HalfspaceSet(BoxPrior):
                 "them. Call reset() first, or do not prune sets whose level will change."
             )
         m = self._m
-        h = self._c[:m] + level * self._w[:m]
+        with np.errstate(over="ignore"):  # refused below, naming the rows
+            h = self._c[:m] + level * self._w[:m]
         finite = np.isfinite(h)
         if not finite.all():
             raise InvalidInputError(
@@ -449,14 +461,7 @@ class HalfspaceSet(BoxPrior):
     def length_scale(self) -> float:
         """L: the largest half-width of the prior box (for a zero-width box its largest |bound|,
         or 1). Tolerances are relative to it: ``tol`` means a distance of ``tol · L``."""
-        half = float(np.max(0.5 * self._upper - 0.5 * self._lower))  # no overflow at ±1e308
-        if half > 0:
-            return half
-        size = float(np.max(np.maximum(np.abs(self._lower), np.abs(self._upper))))
-        return size if size > 0 else 1.0
-
-    def _rounding_factor(self) -> float:
-        return 4.0 * (self._n + 2) * _EPS
+        return self._length_scale
 
     def rounding_bound(self, theta) -> np.ndarray:
         """rᵢ(θ) = 4(n+2)·eps·(√n·‖θ‖∞ + |ĉᵢ| + level·ŵᵢ) + tiny for every stored row.
@@ -467,11 +472,16 @@ class HalfspaceSet(BoxPrior):
         the normalisation itself (a few eps relative per stored entry; ``tiny``, the smallest
         normal float, covers an entry that underflowed). O(m), no matrix product.
         """
-        m = self._m
         theta_size = float(np.sqrt(self._n) * np.max(np.abs(np.asarray(theta, dtype=float))))
-        return (self._rounding_factor()
-                * (theta_size + np.abs(self._c[:m]) + self._level * np.abs(self._w[:m]))
-                + _TINY)
+        return self._rounding_factor * (theta_size + self._rhs_size()) + _TINY
+
+    def _rhs_size(self) -> np.ndarray:
+        """|ĉᵢ| + level·ŵᵢ of every stored row (ŵ ≥ 0 is checked on every way in)."""
+        m = self._m
+        size = np.abs(self._c[:m])
+        if self._level:
+            size += self._level * self._w[:m]
+        return size
 
     def certify(self, theta, tol: float = DEFAULT_TOL) -> Certificate:
         """Check θ itself against every stored row and the box, with a rounding bound.
@@ -480,18 +490,31 @@ class HalfspaceSet(BoxPrior):
         *exactly*: the computed violation plus its rounding bound (``rounding_bound``) is at most
         that. A NaN anywhere (in θ or in a row) gives ``certified=False`` and NaN. O(mn).
         """
+        # This runs at every event, on every point a rule hands out: scalar arithmetic where
+        # NumPy's per-call overhead would dominate, and no temporary that is not needed.
         tol = tolerance(tol)
-        theta = real_array(theta, "theta")
+        if not (isinstance(theta, np.ndarray) and theta.dtype == np.float64):
+            theta = real_array(theta, "theta")
         if theta.shape != (self._n,):
             raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
-        rows = self._arrays()
-        slack = rows.h - rows.G @ theta
-        row_bound = np.max(self.rounding_bound(theta) - slack, initial=-np.inf)
-        box_excess = np.maximum(self._lower - theta, theta - self._upper)
-        box_bound = np.max(box_excess + _box_rounding(box_excess))
-        worst = np.max([row_bound, box_bound, 0.0])  # np.max propagates NaN; Python max skips it
-        certified = bool(worst <= tol * self.length_scale)
-        return Certificate(certified, float(worst), slack)
+        m = self._m
+        slack = self._h[:m] - self._G[:m] @ theta
+        theta_size = float(np.sqrt(self._n) * np.max(np.abs(theta)))
+        if m:
+            bound = self._rhs_size()
+            bound *= self._rounding_factor
+            bound -= slack
+            row_bound = float(bound.max()) + self._rounding_factor * theta_size + _TINY
+        else:
+            row_bound = 0.0
+        # x ↦ x + 2·eps·|x| (_box_rounding) is increasing, so its maximum is at the largest excess
+        box_excess = float(np.max(np.maximum(self._lower - theta, theta - self._upper)))
+        box_bound = box_excess + 2.0 * _EPS * abs(box_excess)
+        if row_bound != row_bound or box_bound != box_bound:  # NaN: Python's max would skip it
+            worst = float("nan")
+        else:
+            worst = max(row_bound, box_bound, 0.0)
+        return Certificate(bool(worst <= tol * self._length_scale), worst, slack)
 
     def _threshold(self, tol) -> float:
         return tolerance(tol) * self.length_scale
@@ -732,8 +755,7 @@ class HalfspaceSet(BoxPrior):
     def _exact_pad(self, epsilon: float) -> float:
         """Extra enlargement so the LPs' float rows (ĥ, lower − ε) contain the exact relaxed
         set that ``contains`` decides: a few eps of every right-hand side and bound."""
-        m = self._m
-        rhs_size = float(np.max(np.abs(self._c[:m]) + self._level * self._w[:m], initial=0.0))
+        rhs_size = float(np.max(self._rhs_size(), initial=0.0))
         bound_size = float(np.max(np.maximum(np.abs(self._lower), np.abs(self._upper))))
         return 8.0 * _EPS * (rhs_size + bound_size + epsilon)
 
@@ -743,9 +765,7 @@ class HalfspaceSet(BoxPrior):
         G, h = self._G[p:m], self._h[p:m]
         highest = np.maximum(G * lower, G * upper).sum(axis=1)
         corner = float(np.max(np.maximum(np.abs(lower), np.abs(upper))))
-        bound = (self._rounding_factor()
-                 * (np.sqrt(self._n) * corner + np.abs(self._c[p:m])
-                    + self._level * np.abs(self._w[p:m]))
+        bound = (self._rounding_factor * (np.sqrt(self._n) * corner + self._rhs_size()[p:m])
                  + _TINY)
         return (highest + bound < h) & (self._kappa[p:m] > 0)
 
