@@ -175,8 +175,9 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
 def radius_at(theta, slack, kappa, lower, upper) -> float:
     """The signed radius at θ: the least distance to a box side or a directional row's boundary
     (np.min propagates NaN, where Python's min would skip it)."""
-    box = np.minimum(theta - lower, upper - theta)
-    return float(np.min(np.concatenate([box, slack[kappa > 0]])))
+    box = float(np.min(np.minimum(theta - lower, upper - theta)))
+    directional = float(np.min(slack, where=kappa > 0, initial=np.inf))
+    return box if box != box or box < directional else directional
 
 
 def _finish(S, attempt: _Attempt, outcomes, started) -> Solution:
