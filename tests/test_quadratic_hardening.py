@@ -174,7 +174,6 @@ def test_boundary_start_reaches_the_global_deepest_point_without_warnings():
     assert result.figure == pytest.approx(reference.figure, rel=1e-6)
 
 
-@pytest.mark.filterwarnings("ignore:Solution may be inaccurate")
 def _oracle_deepest_slack(S):
     """max s s.t. every stored row's value + s ≤ 0 and the box, by cvxpy (Clarabel): (the
     solver's value, the minimum slack evaluated at the solver's point)."""
@@ -188,7 +187,9 @@ def _oracle_deepest_slack(S):
         A = 0.5 * (Q[:n, :n] + Q[:n, :n].T)
         cons.append(cp.quad_form(x, cp.psd_wrap(A)) + 2 * Q[:n, n] @ x + Q[n, n] + s <= 0)
     problem = cp.Problem(cp.Maximize(s), cons)
-    problem.solve(solver="CLARABEL", tol_gap_abs=1e-13, tol_gap_rel=1e-11, tol_feas=1e-11)
+    with warnings.catch_warnings():  # the tight tolerances can end "inaccurate": accepted below
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        problem.solve(solver="CLARABEL", tol_gap_abs=1e-13, tol_gap_rel=1e-11, tol_feas=1e-11)
     assert problem.status in ("optimal", "optimal_inaccurate")
     return float(s.value), -float(np.max(S.values(S.from_coordinates(x.value))))
 
