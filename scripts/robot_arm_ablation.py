@@ -65,27 +65,33 @@ Some lag cells are not robust numbers. A falsification event replaces θ̂, the 
 lagging actuator cannot follow it, and the next samples decide whether the set is falsified
 again, emptied (a relaxation to a new level) or left alone; one event that goes the other way
 changes every later set, level and θ̂. Measured on the "+ inertia prior" 5 Hz cell at commit
-a0fe2b5 with `python scripts/robot_arm_drift.py` (`--perturbation`, `--perturb d_bar`,
-`--solver` as named):
+520ad35 (the issue-9 engine) with `python scripts/robot_arm_drift.py` (`--perturbation`,
+`--perturb d_bar`, `--solver` as named; five seeded runs each):
 
 - A relative 1e-15 perturbation of q(0) (a few ulps) or of d̄ changes no event: the joint angles
-  of the perturbed and the nominal run differ by about 1e-10 rad at 1 s, 1e-7 at 3 s and 1e-5 at
-  5 s, and the table's digits do not move. With 1e-9 the event times shift by 1 ms near 4.5 s
-  and the RMS error moves by up to 1.5 %. With 1e-6 (the spread below) three of five runs take
-  another event history from about 2.52 s (a falsification becomes an emptying), and the RMS
-  error of q1 ranges over 0.37–0.64 rad.
+  of the perturbed and the nominal run differ by 3e-11–6e-10 rad at 1 s, 1e-8–1e-7 at 3 s and
+  2e-6–3e-5 at 5 s, and the table's digits do not move. With 1e-9 two of five runs shift one
+  event by 1 ms near 4.57 s and one takes another event history from 3.50 s (an emptying becomes
+  a data reset); the RMS error moves by up to 2.3 % and the RMS torque by up to 15 %. With 1e-6
+  (the spread below) all five runs take another event history, from 2.52 s (three runs) or
+  3.50 s (two), and the RMS error of q1 ranges over 0.37–0.63 rad against 0.42 nominal.
 - A different but equally valid answer of the event solve has the same effect: the Clarabel-only
-  chain (`--solver clarabel`) gives 0.437, 0.384 rad; 2032, 1073 N·m for that cell, the default
-  DAQP→Clarabel chain 0.633, 0.588 rad; 4806, 2956 N·m. So does a code change that moves the
-  selected θ̂ within the solver's tolerance, which is what made the first committed table stale:
-  it was generated with the code of a6e63a3 (that cell 0.419, 0.373 rad; 1803, 1015 N·m, which
-  that code still reproduces exactly); 0445ef7 (no QP polishing of active-set answers) moved four
-  other cells, and b534269 (iterative refinement in the working-set loop) moved this one to
-  0.633, 0.588 rad; 4806, 2956 N·m, the figures another 2-core machine reported.
+  chain (`--solver clarabel`) gives 0.474, 0.439 rad; 3143, 3002 N·m for that cell, the default
+  DAQP→Clarabel chain 0.419, 0.373 rad; 1803, 1015 N·m. So does a code change that moves the
+  selected θ̂ within the solver's tolerance, which is what made the first committed table stale
+  and moves this cell from commit to commit: the first table was generated with the code of
+  a6e63a3 (that cell 0.419, 0.373 rad; 1803, 1015 N·m, which that code still reproduces
+  exactly); 0445ef7 (no QP polishing of active-set answers) moved four other cells, and b534269
+  (iterative refinement in the working-set loop) moved this one to 0.633, 0.588 rad; 4806,
+  2956 N·m, the figures another 2-core machine reported and the table of a0fe2b5 showed. The
+  issue-9 certification changes (certifying θ̂ itself with a rounding bound, relative
+  tolerances) moved it back to 0.419, 0.373 rad; 1803, 1015 N·m, the digits of a6e63a3.
 - The run does not depend on the BLAS kernel or thread count: OpenBLAS with the SkylakeX,
-  Haswell or Sandybridge kernel (`OPENBLAS_CORETYPE`, checked with threadpoolctl, which the
-  drift script prints), with or without `OPENBLAS_L2_SIZE`, and with `OPENBLAS_NUM_THREADS=1`
-  or 2 gives the same digits (the Sandybridge kernel changes the last bits of θ̂, not the table).
+  Haswell or Sandybridge kernel (`OPENBLAS_CORETYPE`) and `OPENBLAS_NUM_THREADS=1`, or 2
+  threads with `OPENBLAS_L2_SIZE` unset, gives the same digits (the Sandybridge kernel changes
+  the last bits of θ̂, not the table). The drift script prints the kernel in use when
+  threadpoolctl is installed; it was not installed for the measurement at 520ad35, where the
+  kernels were selected by `OPENBLAS_CORETYPE` only (at a0fe2b5 threadpoolctl confirmed them).
 
 The old table and the kernel comparison, by command:
 
@@ -103,8 +109,9 @@ qualitative findings (which configurations stay bounded, which remedy helps) hol
 
 
 def _code_version() -> str:
-    """The commit of the package that ran (and whether its sources differed from it): a table
-    is stale when this differs from the code it is read against."""
+    """The last commit that changed the package or the scenarios (and whether the sources
+    differed from it): a table is stale when this differs from the code it is read against,
+    and commits that touch only docs or tests do not make it so."""
     package = Path(unfalsified_opt.__file__).resolve().parent
 
     def git(*command: str) -> str:
@@ -112,7 +119,7 @@ def _code_version() -> str:
                               text=True, check=False)
         return done.stdout.strip() if done.returncode == 0 else ""
 
-    commit = git("rev-parse", "--short", "HEAD")
+    commit = git("log", "-1", "--format=%h", "--", str(package), str(package.parent / "scenarios"))
     if not commit:
         return "the installed package (no git checkout)"
     dirty = git("status", "--porcelain", "--", str(package), str(package.parent / "scenarios"))
