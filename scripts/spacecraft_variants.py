@@ -1,6 +1,6 @@
 """The spacecraft variants that docs/spacecraft.md quotes besides the default run.
 
-    python scripts/spacecraft_variants.py                 # every group, ≈ 30 min on 2 busy cores
+    python scripts/spacecraft_variants.py                 # every group, 18–30 min on 2 busy cores
     python scripts/spacecraft_variants.py --group seeds   # one group (see --help)
 
 Each variant is one `unfalsified-opt run spacecraft` with the listed changes (the Monte Carlo
