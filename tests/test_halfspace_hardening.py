@@ -515,7 +515,8 @@ def test_bad_options_are_refused_and_change_nothing(small, case):
 @pytest.mark.parametrize(
     ("make", "match"),
     [(lambda: HalfspaceSet.box([], []), "at least one coordinate"),
-     (lambda: HalfspaceSet.box([0.0], [1.0], capacity="many"), "capacity must be an integer"),
+     (lambda: HalfspaceSet.box([0.0], [1.0], capacity="many"),
+      "capacity must be a positive integer"),
      (lambda: HalfspaceSet.box([0.0 + 1j], [1.0]), "box lower must be real")],
 )
 def test_bad_construction_is_refused(make, match):

@@ -9,7 +9,7 @@ import pytest
 
 from unfalsified_opt import EmptySetError, HalfspaceSet, InvalidInputError, QuadraticSet
 from unfalsified_opt.loop import EVENT_FIELDS, Supervisor, SupervisorConfig
-from unfalsified_opt.select.rules import ChebyshevRule
+from unfalsified_opt.select.rules import ChebyshevRule, make_rule
 from unfalsified_opt.solution import Solution, Status
 
 
@@ -208,7 +208,7 @@ def test_level_policies_are_refused_for_a_quadratic_set_when_the_supervisor_is_b
 @pytest.mark.parametrize("policy", ["reset", "keep", "raise"])
 def test_policies_without_a_level_are_accepted_for_a_quadratic_set(policy):
     Q = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
-    Supervisor(Q, [0.0, 0.0], SupervisorConfig(empty_policy=policy))
+    Supervisor(Q, [0.0, 0.0], SupervisorConfig(rule=make_rule("deepest"), empty_policy=policy))
 
 
 @dataclass(frozen=True)

@@ -61,8 +61,13 @@ def per_row(value, name: str, m: int, default: float | None = None) -> np.ndarra
         if default is None:
             raise InvalidInputError(f"{name} is required")
         return np.full(m, default)
-    if isinstance(value, float | int) and np.isfinite(value):
-        return np.full(m, float(value))
+    if isinstance(value, float | int) and not isinstance(value, bool):
+        try:
+            number = float(value)  # a Python int beyond 1e308 overflows here, not later
+        except OverflowError as exc:
+            raise InvalidInputError(f"{name} is too large: {exc}") from exc
+        if np.isfinite(number):
+            return np.full(m, number)
     arr = finite_vector(value, name)
     if arr.shape[0] == 1 and m != 1:
         return np.full(m, arr[0])
@@ -82,16 +87,43 @@ def time_stamps(t, m: int) -> np.ndarray:
     return per_row(t, "t", m)
 
 
+TAG_LIMIT = 2**53
+"""Tags are stored as int64 and may pass through float arithmetic: |tag| must stay below 2⁵³,
+where every integer is exact (a tag of 2⁷⁰ was silently wrapped to −2⁶³)."""
+
+
 def integer_tags(tag, m: int) -> np.ndarray:
     """One integer tag per row: ``None`` (−1), an integer, or a length-m integer array."""
     if tag is None:
         return np.full(m, -1, dtype=np.int64)
     if isinstance(tag, np.ndarray) and tag.dtype.kind in "iu" and tag.shape == (m,):
-        return tag
+        if m and not int(np.max(np.abs(tag.astype(float)))) < TAG_LIMIT:
+            raise InvalidInputError(f"tag must hold integers below 2**53 in magnitude, got "
+                                    f"{tag[np.argmax(np.abs(tag.astype(float)))]!r}")
+        return tag.astype(np.int64)
     arr = per_row(tag, "tag", m)
     if (arr != np.round(arr)).any():
         raise InvalidInputError("tag must hold integers")
+    if m and not np.max(np.abs(arr)) < TAG_LIMIT:
+        raise InvalidInputError(f"tag must hold integers below 2**53 in magnitude, got "
+                                f"{arr[np.argmax(np.abs(arr))]:.17g}")
     return arr.astype(np.int64)
+
+
+def point(theta, n: int) -> np.ndarray:
+    """``theta_vector`` with a fast path for what the loop passes at every sample (a float64
+    array of the right length, already checked when it was selected)."""
+    if isinstance(theta, np.ndarray) and theta.dtype == np.float64 and theta.shape == (n,):
+        return theta
+    return theta_vector(theta, n)
+
+
+def row_capacity(value) -> int:
+    """A positive integer number of rows to preallocate."""
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+        raise InvalidInputError(f"capacity must be a positive integer number of rows, "
+                                f"got {value!r}")
+    return int(value)
 
 
 def tolerance(value, name: str = "tol") -> float:

@@ -200,6 +200,21 @@ FINITE = Number()
 COUNT = Number(low=1, integer=True)
 
 
+MAX_STEPS = 10**7
+"""Integration steps a scenario run may take (samples × substeps): 5 s of the robot arm is
+5,000; a step of 1e-300 s would otherwise fail deep inside NumPy or run for ever."""
+
+
+def check_steps(duration: float, dt: float, substeps: int = 1) -> None:
+    """Refuse a run of more than MAX_STEPS integration steps, naming the keys to change."""
+    steps = duration / dt * substeps
+    if not steps <= MAX_STEPS:
+        raise InvalidInputError(
+            f"simulation.duration / simulation.dt{' × rk4_substeps' if substeps > 1 else ''} = "
+            f"{steps:.3g} integration steps exceeds {MAX_STEPS:,}: choose a larger dt or a "
+            "shorter duration")
+
+
 def check_values(config: dict, schema: dict) -> None:
     """Raise InvalidInputError naming the first key of ``schema`` (dotted, ``section.key``)
     whose value in ``config`` is missing or outside its check: a zero step, a NaN duration or

@@ -39,10 +39,15 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ._validate import theta_vector, tolerance
 from .errors import EmptySetError, InvalidInputError
 from .select.rules import ChebyshevRule, SelectionRule
 from .sets.halfspace import HalfspaceSet
+from .sets.quadratic import QuadraticSet
 from .solution import Solution, Status
+
+SET_KINDS = {"polytope": HalfspaceSet, "quadratic": QuadraticSet}
+"""The set class each packaged rule's ``set_kind`` selects from."""
 
 EMPTY_POLICIES = ("reset", "relax", "window", "keep", "raise")
 LEVEL_POLICIES = ("relax", "window")
@@ -69,19 +74,22 @@ class SupervisorConfig:
     retry_growth: float = 2.0
 
     def __post_init__(self):
-        if self.empty_policy not in EMPTY_POLICIES:
+        if not callable(getattr(self.rule, "select", None)):
+            raise InvalidInputError(
+                f"rule must be a selection rule (an object with select(S, previous, hint)), "
+                f"got {self.rule!r}; build one with unfalsified_opt.select.make_rule")
+        if not isinstance(self.empty_policy, str) or self.empty_policy not in EMPTY_POLICIES:
             raise InvalidInputError(
                 f"unknown empty_policy {self.empty_policy!r}; choose from {EMPTY_POLICIES}")
-        if not (np.isfinite(self.delay) and self.delay >= 0):
-            raise InvalidInputError(f"delay must be a non-negative number, got {self.delay}")
         if self.relax_selection not in ("rule", "least_level"):
             raise InvalidInputError(f"relax_selection must be 'rule' or 'least_level', got "
                                     f"{self.relax_selection!r}")
-        if not (np.isfinite(self.window) and self.window > 0):
+        # a NaN or infinite falsify_tol would switch falsification off without a word
+        for name in ("delay", "relax_margin", "falsify_tol", "window", "retry_growth"):
+            tolerance(getattr(self, name), name)
+        if not self.window > 0:
             raise InvalidInputError(f"window must be a positive number, got {self.window}")
-        if not (np.isfinite(self.relax_margin) and self.relax_margin >= 0):
-            raise InvalidInputError(f"relax_margin must be non-negative, got {self.relax_margin}")
-        if not (np.isfinite(self.retry_growth) and self.retry_growth >= 1):
+        if not self.retry_growth >= 1:
             raise InvalidInputError(f"retry_growth must be at least 1, got {self.retry_growth}")
 
 
@@ -119,12 +127,14 @@ class Supervisor:
             raise InvalidInputError(
                 f"empty_policy {config.empty_policy!r} relaxes the specification level, which a "
                 f"{type(unfalsified_set).__name__} does not have; choose one of {supported}")
+        kind = getattr(config.rule, "set_kind", None)  # rules of one's own are trusted
+        if kind is not None and not isinstance(unfalsified_set, SET_KINDS[kind]):
+            raise InvalidInputError(
+                f"the {config.rule.name!r} rule selects from a {SET_KINDS[kind].__name__}, not "
+                f"a {type(unfalsified_set).__name__}")
         self.set = unfalsified_set
         self.config = config
-        self._active = np.array(theta0, dtype=float)
-        if self._active.shape != (unfalsified_set.n,):
-            raise InvalidInputError(
-                f"theta0 must have length {unfalsified_set.n}, got shape {self._active.shape}")
+        self._active = theta_vector(theta0, unfalsified_set.n).copy()
         self._pending: np.ndarray | None = None
         self._pending_at = np.inf
         self._hint: np.ndarray | None = None
@@ -150,12 +160,14 @@ class Supervisor:
 
     def observe_slabs(self, t: float, A, b, width, tag=None) -> bool:
         """Stream one sample's slabs |Aθ − b| ≤ width; returns True when it falsified."""
+        self._require("add_slabs")
         start = self._retighten(t)
         self.set.add_slabs(A, b, width, t=t, tag=tag)
         self._last_sample = (self.set.add_slabs, (A, b, width), tag)
         return self._check(t, start)
 
     def observe_halfspaces(self, t: float, G, h, tag=None) -> bool:
+        self._require("add_halfspaces")
         start = self._retighten(t)
         self.set.add_halfspaces(G, h, t=t, tag=tag)
         self._last_sample = (self.set.add_halfspaces, (G, h), tag)
@@ -163,6 +175,7 @@ class Supervisor:
 
     def observe_quadratic(self, t: float, A, B, C, tag=None) -> bool:
         """Stream one sample's quadratic constraints θᵀAθ − 2θᵀB + C ≤ 0 (a QuadraticSet)."""
+        self._require("add_quadratic")
         start = self.set.n_constraints
         self.set.add_quadratic(A, B, C, t=t, tag=tag)
         self._last_sample = (self.set.add_quadratic, (A, B, C), tag)
@@ -179,6 +192,11 @@ class Supervisor:
         self._log(t, "data_reset", figure=float("nan"), theta=self.candidate)
 
     # ------------------------------------------------------------------ internals
+    def _require(self, method: str) -> None:
+        if not hasattr(self.set, method):
+            raise InvalidInputError(f"a {type(self.set).__name__} has no {method}; stream the "
+                                    "constraints this set represents")
+
     def _retighten(self, t: float) -> int:
         """First row the next check must cover: the new rows, or every data row once a
         temporary relaxation (policy ``window``) has expired and the nominal level is back."""

@@ -29,6 +29,7 @@ from ..config import (
     Number,
     Subset,
     Vector,
+    check_steps,
     check_values,
 )
 from ..controllers.computed_torque import computed_torque
@@ -85,6 +86,7 @@ def check_config(config: dict) -> None:
     """Refuse a configuration the simulation cannot run (InvalidInputError naming the key)."""
     check_values(config, SCHEMA)
     dt = config["simulation"]["dt"]
+    check_steps(config["simulation"]["duration"], dt, config["simulation"]["rk4_substeps"])
     for key, value in (("simulation.duration", config["simulation"]["duration"]),
                        ("plant.payload_period", config["plant"]["payload_period"]),
                        ("unfalsified.reset_period", config["unfalsified"]["reset_period"])):

@@ -29,6 +29,7 @@ from ..config import (
     Number,
     Subset,
     Vector,
+    check_steps,
     check_values,
 )
 from ..errors import InvalidInputError
@@ -88,6 +89,7 @@ def check_config(config: dict) -> None:
     """Refuse a configuration the simulation cannot run (InvalidInputError naming the key)."""
     check_values(config, SCHEMA)
     sim, cfg = config["simulation"], config["unfalsified"]
+    check_steps(sim["duration"], sim["dt"])
     if round(sim["duration"] / sim["dt"]) < 1:
         raise InvalidInputError(f"simulation.duration = {sim['duration']:g} is shorter than one "
                                 f"sample (simulation.dt = {sim['dt']:g})")

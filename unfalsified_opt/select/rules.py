@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Protocol
+from typing import ClassVar, Protocol
 
 import numpy as np
 
@@ -28,6 +28,7 @@ class ChebyshevRule:
     tie_break: bool = True
     strategy: str = "working_set"
     name: str = "chebyshev"
+    set_kind: ClassVar[str] = "polytope"
 
     def __post_init__(self):
         if not isinstance(self.strategy, str) or self.strategy not in ("working_set", "full"):
@@ -49,6 +50,7 @@ class DeepProjectionRule:
     solver: object = None  # a backend name, instance, or None for the default chain
     depth: float = 0.5
     name: str = "deep_projection"
+    set_kind: ClassVar[str] = "polytope"
 
     def __post_init__(self):
         fraction(self.depth, "depth")
@@ -65,6 +67,7 @@ class ProjectionRule:
     solver: object = None  # a backend name, instance, or None for the default chain
     margin: float = 1e-7
     name: str = "projection"
+    set_kind: ClassVar[str] = "polytope"
 
     def __post_init__(self):
         tolerance(self.margin, "margin")
@@ -79,6 +82,7 @@ class DeepestPointRule:
 
     solver: object = None  # a backend name, instance, or None for the default chain
     name: str = "deepest"
+    set_kind: ClassVar[str] = "quadratic"
 
     def select(self, S, previous, hint) -> Solution:
         return S.deepest_point(self.solver, previous=previous)
@@ -93,6 +97,7 @@ class QuadraticProjectionRule:
     solver: object = None
     margin: float = 0.0
     name: str = "quadratic_projection"
+    set_kind: ClassVar[str] = "quadratic"
 
     def select(self, S, previous, hint) -> Solution:
         return S.project(previous, self.solver, margin=self.margin)

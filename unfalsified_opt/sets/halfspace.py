@@ -44,7 +44,9 @@ from .._validate import (
     finite_vector,
     integer_tags,
     per_row,
+    point,
     real_array,
+    row_capacity,
     row_index,
     theta_vector,
     time_stamps,
@@ -214,9 +216,7 @@ class HalfspaceSet(BoxPrior):
         if np.any(lower > upper):
             bad = np.flatnonzero(lower > upper).tolist()
             raise InvalidInputError(f"box lower bound exceeds upper bound at coordinates {bad}")
-        if isinstance(capacity, bool) or not isinstance(capacity, int | np.integer):
-            raise InvalidInputError(f"capacity must be an integer number of rows, "
-                                    f"got {capacity!r}")
+        capacity = row_capacity(capacity)
         self._lower = lower
         self._upper = upper
         self._n = lower.shape[0]
@@ -444,17 +444,15 @@ class HalfspaceSet(BoxPrior):
         m = self._m
         if start >= m:
             return -np.inf, -1
-        theta = np.asarray(theta, dtype=float)
-        if theta.shape != (self._n,):
-            raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
+        theta = point(theta, self._n)
         v = self._G[start:m] @ theta - self._h[start:m]
         i = int(np.argmax(v))  # argmax stops at the first NaN
         worst = float(v[i])
         return (np.inf if worst != worst else worst), start + i
 
     def box_violation(self, theta) -> float:
-        """Largest computed violation of a box side at θ (θ units); NaN if θ holds NaN."""
-        theta = np.asarray(theta, dtype=float)
+        """Largest computed violation of a box side at θ (θ units)."""
+        theta = point(theta, self._n)
         return float(np.max(np.maximum(self._lower - theta, theta - self._upper)))
 
     @property
@@ -472,7 +470,7 @@ class HalfspaceSet(BoxPrior):
         the normalisation itself (a few eps relative per stored entry; ``tiny``, the smallest
         normal float, covers an entry that underflowed). O(m), no matrix product.
         """
-        theta_size = float(np.sqrt(self._n) * np.max(np.abs(np.asarray(theta, dtype=float))))
+        theta_size = float(np.sqrt(self._n) * np.max(np.abs(point(theta, self._n))))
         return self._rounding_factor * (theta_size + self._rhs_size()) + _TINY
 
     def _rhs_size(self) -> np.ndarray:
@@ -820,6 +818,7 @@ class HalfspaceSet(BoxPrior):
         if tag.dtype.kind not in "iu" or tag.shape != (m,):
             raise InvalidInputError(f"tag must be {m} integers, got dtype {tag.dtype} shape "
                                     f"{tag.shape}")
+        tag = integer_tags(tag, m)  # refuses values int64 cannot hold (a uint64 2**63 + 5)
         for name, values in (("G", G), ("c", c), ("w", w), ("norm", norm)):
             bad = np.flatnonzero(~np.isfinite(values).reshape(m, -1).all(axis=1))
             if bad.size:
@@ -855,7 +854,7 @@ class HalfspaceSet(BoxPrior):
             if pruned_level != level:
                 raise InvalidInputError(f"pruned_level {pruned_level} differs from level {level}")
         S = cls(lower, upper, capacity=max(m, 16))
-        S._load_rows(Rows(G, c, w, norm, t, tag.astype(np.int64)), n_prior, level, pruned_level)
+        S._load_rows(Rows(G, c, w, norm, t, tag), n_prior, level, pruned_level)
         return S
 
     def __repr__(self) -> str:

@@ -44,7 +44,9 @@ from .._validate import (
     finite_vector,
     integer_tags,
     per_row,
+    point,
     real_array,
+    row_capacity,
     row_index,
     theta_vector,
     time_stamps,
@@ -177,7 +179,7 @@ class QuadraticSet(BoxPrior):
             self._d_outer = self._d_homogeneous[:, None] * self._d_homogeneous[None, :]
         self._rows = GrowableRows({"Q": ((k, k), float), "rho": ((), float),
                                    "kind": ((), np.int8), "t": ((), float),
-                                   "tag": ((), np.int64)}, max(int(capacity), 16))
+                                   "tag": ((), np.int64)}, max(row_capacity(capacity), 16))
 
     @classmethod
     def box(cls, lower, upper, *, scale=None, origin=None, capacity: int = 256,
@@ -448,7 +450,7 @@ class QuadraticSet(BoxPrior):
         m = self._rows.m
         if start >= m:
             return -np.inf, -1
-        phi = self._lift(np.asarray(theta, dtype=float))
+        phi = self._lift(point(theta, self._n))
         Q = self._rows.live("Q")[start:]
         v = Q.reshape(Q.shape[0], -1) @ np.outer(phi, phi).ravel()
         i = int(np.argmax(v))  # np.argmax returns the first NaN, if any
@@ -456,7 +458,7 @@ class QuadraticSet(BoxPrior):
 
     def box_violation(self, theta) -> float:
         """Largest box violation at θ in scaled units (θ/d); negative inside, NaN for NaN."""
-        theta = np.asarray(theta, dtype=float)
+        theta = point(theta, self._n)
         return float(np.max(np.concatenate([(self._lower - theta) / self._scale,
                                             (theta - self._upper) / self._scale])))
 
@@ -709,13 +711,17 @@ class QuadraticSet(BoxPrior):
         if np.isinf(arrays["t"]).any():
             raise fail("t", "time stamps must be finite or NaN (unstamped)")
         try:
+            tag = integer_tags(arrays["tag"], m)  # refuses values int64 cannot hold
+        except InvalidInputError as exc:
+            raise fail("tag", str(exc)) from exc
+        try:
             S = cls(arrays["lower"], arrays["upper"], scale=arrays["scale"],
                     origin=arrays["origin"] if version >= 2 else np.zeros(n),
                     capacity=max(m, 16), kind_tol=header["kind_tol"])
         except InvalidInputError as exc:
             raise InvalidInputError(f"{path}: box, scale, origin or kind_tol: {exc}") from exc
         S._load_rows(QuadraticRows(Q, rho, kind.astype(np.int8), arrays["t"],
-                                   arrays["tag"].astype(np.int64)), header["n_prior"])
+                                   tag), header["n_prior"])
         return S
 
     def __repr__(self) -> str:
