@@ -1,7 +1,7 @@
 """Ablation and sensitivity of the robot-arm remedies for actuator lag → docs/robot-arm-ablation.md.
 
-    python scripts/robot_arm_ablation.py                    # the committed page, ≈ 3 min
-    python scripts/robot_arm_ablation.py --spread 0         # nominal tables only, ≈ 30 s
+    python scripts/robot_arm_ablation.py             # the committed page, ≈ 3 min idle, 7 loaded
+    python scripts/robot_arm_ablation.py --spread 0  # nominal tables only, ≈ 30 s
     python scripts/robot_arm_ablation.py --perturbation 1e-15 --out /tmp/ablation.md
 
 Every row is a full 5 s run of the unfalsified controller for the three actuator cases; the
