@@ -647,22 +647,7 @@ def _run_polytope(camp, gname, index, case: PolytopeCase, rng):
                 camp.tally(key, "raised")
             except Exception as exc:  # every other exception is a finding, with its trace
                 camp.fail(key, "EXC", index, _trace(exc))
-    for rule in FILE_CHECKS:
-        key = (gname, rule, NO_BACKEND)
-        try:
-            S = case.build()
-        except InvalidInputError:
-            camp.tally(key, "rejected")
-            continue
-        try:
-            if rule == "contains":
-                _contains(camp, key, index, S, ctx.oracle(), case, rng)
-            elif rule == "save_load":
-                _save_load(camp, key, index, S, HalfspaceSet, case, rng)
-            else:
-                _corrupt_load(camp, key, index, S, HalfspaceSet)
-        except Exception as exc:
-            camp.fail(key, "EXC", index, _trace(exc))
+    _file_checks(camp, gname, index, case, ctx, HalfspaceSet, rng)
 
 
 def _polytope_rule(camp, key, index, case, ctx, S, rule, backend, previous, target, rng):
@@ -679,22 +664,7 @@ def _polytope_rule(camp, key, index, case, ctx, S, rule, backend, previous, targ
         level = sol.figure if np.isfinite(sol.figure) else 1.0
         _check_solution(camp, key, index, sol, raw, ctx, level=max(level, 0.0), hard_only=True)
     elif rule == "is_empty":
-        camp.tally(key, "answers")
-        try:
-            empty = S.is_empty(backend, tol=TOL)
-        except SolverBackendError:
-            camp.tally(key, "undecided")
-            return
-        if empty:
-            camp.tally(key, "empty")
-            if ctx.exact_point() is not None:
-                camp.fail(key, "REFUTED", index, "is_empty() True; the oracle found an exact "
-                          "point")
-        else:
-            camp.tally(key, "other")
-            if case.known == "empty":
-                camp.fail(key, "WRONG", index, "is_empty() False on a set empty by "
-                          "construction (gap far beyond the tolerance)")
+        _check_is_empty(camp, key, index, S, backend, ctx, case)
     elif rule == "bounding_box":
         camp.tally(key, "answers")
         box = S.bounding_box(backend, tol=TOL)
@@ -853,22 +823,7 @@ def _run_quadratic(camp, gname, index, case: QuadraticCase, rng):
             elif rule == "project":
                 _check_solution(camp, key, index, S.project(target, backend, tol=TOL), raw, ctx)
             elif rule == "is_empty":
-                camp.tally(key, "answers")
-                try:
-                    empty = S.is_empty(backend, tol=TOL)
-                except SolverBackendError:
-                    camp.tally(key, "undecided")
-                    continue
-                if empty:
-                    camp.tally(key, "empty")
-                    if ctx.exact_point() is not None:
-                        camp.fail(key, "REFUTED", index, "is_empty() True; the oracle found an "
-                                  "exact point")
-                else:
-                    camp.tally(key, "other")
-                    if case.known == "empty":
-                        camp.fail(key, "WRONG", index, "is_empty() False on a set empty by "
-                                  "construction")
+                _check_is_empty(camp, key, index, S, backend, ctx, case)
             else:
                 reference = case.build()
                 probes = _probe_points(case, rng)
@@ -883,6 +838,31 @@ def _run_quadratic(camp, gname, index, case: QuadraticCase, rng):
             camp.tally(key, "raised")
         except Exception as exc:
             camp.fail(key, "EXC", index, _trace(exc))
+    _file_checks(camp, gname, index, case, ctx, QuadraticSet, rng)
+
+
+
+def _check_is_empty(camp, key, index, S, backend, ctx, case):
+    """is_empty: True must not be refuted by an exact point; False must not be the answer on a
+    set empty by construction (its gap is far beyond the tolerance); undecided raises."""
+    camp.tally(key, "answers")
+    try:
+        empty = S.is_empty(backend, tol=TOL)
+    except SolverBackendError:
+        camp.tally(key, "undecided")
+        return
+    if empty:
+        camp.tally(key, "empty")
+        if ctx.exact_point() is not None:
+            camp.fail(key, "REFUTED", index, "is_empty() True; the oracle found an exact point")
+    else:
+        camp.tally(key, "other")
+        if case.known == "empty":
+            camp.fail(key, "WRONG", index, "is_empty() False on a set empty by construction")
+
+
+def _file_checks(camp, gname, index, case, ctx, set_class, rng):
+    """contains against the oracle, save → load, and corrupted files, for either set class."""
     for rule in FILE_CHECKS:
         key = (gname, rule, NO_BACKEND)
         try:
@@ -894,12 +874,11 @@ def _run_quadratic(camp, gname, index, case: QuadraticCase, rng):
             if rule == "contains":
                 _contains(camp, key, index, S, ctx.oracle(), case, rng)
             elif rule == "save_load":
-                _save_load(camp, key, index, S, QuadraticSet, case, rng)
+                _save_load(camp, key, index, S, set_class, case, rng)
             else:
-                _corrupt_load(camp, key, index, S, QuadraticSet)
-        except Exception as exc:
+                _corrupt_load(camp, key, index, S, set_class)
+        except Exception as exc:  # every other exception is a finding, with its trace
             camp.fail(key, "EXC", index, _trace(exc))
-
 
 def _trace(exc: BaseException) -> str:
     frames = traceback.extract_tb(exc.__traceback__)
