@@ -625,12 +625,18 @@ def _check_solution(camp, key, index, sol, oracle, ctx, level=1.0, hard_only=Fal
     camp.tally(key, "other")
 
 
-def _run_polytope(camp, gname, index, case: PolytopeCase, rng):
-    ctx = _Context(case, rng)
+def _start_points(case, rng):
+    """(previous controller inside the box, projection target around it) for one case."""
     previous = rng.uniform(case.lower, case.upper)
     span = case.upper - case.lower
     target = rng.uniform(case.lower - 0.5 * span, case.upper + 0.5 * span) \
         if case.target is None else case.target
+    return previous, target
+
+
+def _run_polytope(camp, gname, index, case: PolytopeCase, rng):
+    ctx = _Context(case, rng)
+    previous, target = _start_points(case, rng)
     for name in polytope_backends():
         for k, rule in enumerate(POLYTOPE_RULES):
             key = (gname, rule, _name(name))
@@ -802,10 +808,7 @@ def _corrupt_load(camp, key, index, S, cls):
 
 def _run_quadratic(camp, gname, index, case: QuadraticCase, rng):
     ctx = _Context(case, rng)
-    previous = rng.uniform(case.lower, case.upper)
-    span = case.upper - case.lower
-    target = rng.uniform(case.lower - 0.5 * span, case.upper + 0.5 * span) \
-        if case.target is None else case.target
+    previous, target = _start_points(case, rng)
     raw = ctx.oracle()
     jobs = [(rule, b) for b in quadratic_backends() for rule in QUADRATIC_RULES]
     jobs += [(rule, b) for b in quadratic_prune_backends() for rule in QUADRATIC_PRUNE]
