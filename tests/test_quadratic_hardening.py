@@ -450,3 +450,27 @@ def test_rows_symmetric_up_to_round_off_keep_their_exact_quadratic_form_on_a_far
         exact = (sum(Fraction(A[i, j]) * x[i] * x[j] for i in range(2) for j in range(2))
                  - 2 * sum(Fraction(B[i]) * x[i] for i in range(2)) + Fraction(C))
         assert abs(float(exact) / rho - S.values(theta)[0]) <= S.rounding_bound(theta)
+
+
+def test_a_far_start_does_not_end_the_search_with_a_loose_gap():
+    """The benchmark's running-integral set at 100 rows (θ_true inside, nonconvex rows): from
+    the box centre, far from the set, the first convex subproblem converged to a gap target
+    relative to the huge values there, was taken as the global answer, and the search stopped
+    after one solve with "undecided" (minimum slack −0.602)."""
+    rng = np.random.default_rng(11)
+    theta_true, unit = np.array([2e-3, 30.0]), np.array([1e-3, 10.0])
+    S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=unit)
+    A1, B1, C1 = np.zeros((2, 2)), np.zeros(2), 0.0
+    A2, B2, C2 = np.zeros((2, 2)), np.zeros(2), 0.0
+    for k in range(50):
+        a = rng.normal(size=2) / unit
+        b = a @ theta_true + rng.normal(scale=0.3)
+        c = rng.normal(size=2) / unit
+        d = c @ theta_true + rng.normal(scale=0.3)
+        A1, B1, C1 = A1 + np.outer(a, a), B1 + a * b, C1 + b * b - 1.0
+        A2, B2, C2 = A2 + np.outer(c, c), B2 + c * d, C2 + d * d - 1e-3
+        S.add_quadratic(np.stack([A1, -A2]), np.stack([B1, -B2]), [C1, -C2], t=float(k))
+    assert S.contains(theta_true)
+    result = S.deepest_point()
+    assert result.ok and result.n_solves > 1
+    assert result.figure >= -float(np.max(S.values(theta_true)))  # at least as deep as θ_true

@@ -52,6 +52,9 @@ START_FLOOR = 1e-8
 """The deepest-point start s₀ lies at least START_FLOOR·(1 + ‖x‖²)/2 below the tightest slack
 (normalised units): on a row's boundary the values are 0 and give no scale of their own. The
 gap target is REL_TOL times the larger of that spread and |s| at the end."""
+OPTIMAL_GAP = 1e-6
+"""A convex subproblem's answer counts as the global optimum (no further starts) only with a
+duality gap below this fraction of its slack (or 1e-3·tol)."""
 INTERIOR = 1e-6
 """A start point is pulled this fraction of the box width inside the box."""
 
@@ -155,7 +158,11 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
             if fresh.size > MAX_ADD:
                 fresh = fresh[np.argpartition(vals_new[fresh], -MAX_ADD)[-MAX_ADD:]]
             ws = np.union1d(ws, fresh)
-        optimal = not modified and out.converged
+        # The gap target is relative to the start's values, which are huge far from the set:
+        # a converged solve from there bounds the optimum only loosely, so it is the global
+        # answer only when its gap is also small against the slack it found.
+        optimal = (not modified and out.converged
+                   and out.gap <= max(1e-3 * tol, OPTIMAL_GAP * abs(s_ws)))
         new_slack = -float(np.max(vals_new))
         if new_slack < slack:  # round-off floor: the previous point is as good
             break
