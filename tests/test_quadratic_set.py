@@ -448,7 +448,7 @@ def test_benchmark_event_solves_against_stored_rows():
     checkpoints = (100, 1000, 5000)
     per_sample = []
     previous, hint = None, None
-    print("\nrows   solves  median_ms  max_ms  per-sample_us")
+    print("\nrows   solves  newton/solve  median_ms  max_ms  per-sample_us")
     for k in range(max(checkpoints) // 2):
         a = rng.normal(size=2) / unit
         b = a @ theta_true + rng.normal(scale=0.3)
@@ -473,7 +473,8 @@ def test_benchmark_event_solves_against_stored_rows():
                 times.append(time.perf_counter() - started)
                 assert result.ok
                 previous, hint = result.theta, result.working_set
-            print(f"{S.n_constraints:5d}  {result.n_solves:6d}  {1e3 * np.median(times):9.2f}"
+            print(f"{S.n_constraints:5d}  {result.n_solves:6d}  "
+                  f"{result.iterations / result.n_solves:12.0f}  {1e3 * np.median(times):9.2f}"
                   f"  {1e3 * max(times):6.2f}  {1e6 * np.median(per_sample):13.1f}")
 
 
