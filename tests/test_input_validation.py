@@ -67,6 +67,11 @@ def test_a_nan_initial_controller_is_refused_before_any_row_is_stored():
     assert S.n_constraints == 0
 
 
+def test_an_initial_controller_outside_the_prior_box_is_refused():
+    with pytest.raises(InvalidInputError, match="outside the prior box"):
+        Supervisor(box2(), [1e6, 5.0], SupervisorConfig())  # never falsified while rows admit it
+
+
 @pytest.mark.parametrize("tag", [2**70, [2**70], 10**400])
 def test_tags_int64_cannot_hold_are_refused(tag):
     S = box2()

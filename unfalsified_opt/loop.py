@@ -135,6 +135,12 @@ class Supervisor:
         self.set = unfalsified_set
         self.config = config
         self._active = theta_vector(theta0, unfalsified_set.n).copy()
+        if unfalsified_set.box_violation(self._active) > 0:
+            # the per-sample check covers the data rows only: a θ₀ outside Θ₀ would never be
+            # falsified while the data admit it
+            raise InvalidInputError(
+                f"theta0 {self._active.tolist()} lies outside the prior box Θ₀ "
+                f"[{unfalsified_set.lower.tolist()}, {unfalsified_set.upper.tolist()}]")
         self._pending: np.ndarray | None = None
         self._pending_at = np.inf
         self._hint: np.ndarray | None = None
