@@ -72,6 +72,11 @@ def test_an_initial_controller_outside_the_prior_box_is_refused():
         Supervisor(box2(), [1e6, 5.0], SupervisorConfig())  # never falsified while rows admit it
 
 
+def test_a_quadratic_scale_larger_than_the_box_is_refused():
+    with pytest.raises(InvalidInputError, match="scale must not exceed the box width"):
+        QuadraticSet.box([-1.0], [1.0], scale=[1e10])  # certified θ = 50 against θ² ≤ 0.25
+
+
 @pytest.mark.parametrize("tag", [2**70, [2**70], 10**400])
 def test_tags_int64_cannot_hold_are_refused(tag):
     S = box2()

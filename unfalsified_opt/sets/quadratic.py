@@ -155,6 +155,14 @@ class QuadraticSet(BoxPrior):
         scale = finite_vector(scale, "scale", length=n)
         if np.any(scale <= 0):
             raise InvalidInputError(f"scale must be positive, got {scale.tolist()}")
+        too_large = scale > upper - lower
+        if np.any(too_large):
+            # rows normalised in units far larger than the box make every tolerance vacuous:
+            # with scale 1e10 on [−1, 1], θ = 50 certified against θ² ≤ 0.25
+            raise InvalidInputError(
+                f"scale must not exceed the box width (it is the unit rows are normalised in); "
+                f"coordinates {np.flatnonzero(too_large).tolist()} have scale "
+                f"{scale[too_large].tolist()} > width {(upper - lower)[too_large].tolist()}")
         origin = default_origin(lower, upper) if origin is None \
             else finite_vector(origin, "origin", length=n)
         if isinstance(kind_tol, bool) or not isinstance(kind_tol, int | float | np.integer
