@@ -1,4 +1,6 @@
-"""The record every selection rule and set query returns."""
+"""The records set queries return (Solution, Certificate, BoundingBox), their status
+vocabulary, and the default tolerance they are judged with. Below the sets and the rules, so
+that both import from here and not from each other."""
 
 from __future__ import annotations
 
@@ -6,6 +8,11 @@ from dataclasses import dataclass, field
 from enum import StrEnum
 
 import numpy as np
+
+DEFAULT_TOL = 1e-8
+"""Membership and certification tolerance, relative to the set's own scale (docs/engine.md,
+"Tolerance model"): HalfspaceSet rows may be exceeded by tol·length_scale (θ units),
+QuadraticSet rows by tol in their normalised units."""
 
 
 class Status(StrEnum):
@@ -59,3 +66,26 @@ class Solution:
     def ok(self) -> bool:
         """A certified point is available."""
         return self.status.has_solution and self.certified and self.theta is not None
+
+
+@dataclass(frozen=True)
+class Certificate:
+    """The check of one point against every stored row and the box (``HalfspaceSet.certify``).
+
+    ``max_violation`` is a proven upper bound (θ units, ≥ 0) on the exact violation of every row as
+    the user gave it (divided by its norm) and of the box: the computed violation plus its rounding
+    bound. NaN when the point or a row holds NaN. ``slack`` is the computed ĥ − Ĝθ at the point.
+    """
+
+    certified: bool
+    max_violation: float
+    slack: np.ndarray
+
+
+@dataclass(frozen=True)
+class BoundingBox:
+    status: str
+    lower: np.ndarray | None
+    upper: np.ndarray | None
+    solve_time: float
+    n_solves: int

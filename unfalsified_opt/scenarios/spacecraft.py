@@ -532,7 +532,9 @@ def run(config: dict, out_dir, *, solver=None, seed: int | None = None, plot: bo
     if plot:
         from .spacecraft_figures import write_figures
 
-        write_figures(out_dir / "figures", results, config, fixed, mc)
+        models = {r.channel: (true_model(config, r.channel), nominal_model(config, r.channel))
+                  for r in results}
+        write_figures(out_dir / "figures", results, config, models, weights(config), fixed, mc)
     summary = {"scenario": "spacecraft", "parameters": config, "seed": seed,
                **solver_fields(solver, events), "versions": versions(),
                "wall_time_s": time.perf_counter() - started, "channels": metrics,

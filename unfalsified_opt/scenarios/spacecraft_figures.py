@@ -31,14 +31,14 @@ def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.n
     return inside.reshape(T1.shape)
 
 
-def write_figures(out_dir: Path, results, config, fixed=(), monte_carlo=None) -> list[Path]:
-    """Figures per channel; ``fixed`` are the nominal fixed-controller runs for comparison;
-    ``monte_carlo`` (the summary's record) adds its outcome figure."""
-    from .spacecraft import nominal_model, true_model, weights
-
+def write_figures(out_dir: Path, results, config, models, W, fixed=(),
+                  monte_carlo=None) -> list[Path]:
+    """Figures per channel; ``models[channel]`` is its (true, nominal) plant model and ``W``
+    the specification's weights, handed in by the scenario (this module does not import it);
+    ``fixed`` are the nominal fixed-controller runs for comparison; ``monte_carlo`` (the
+    summary's record) adds its outcome figure."""
     out_dir.mkdir(parents=True, exist_ok=True)
     paths = []
-    W = weights(config)
     nominal_theta = np.asarray(config["unfalsified"]["nominal_theta"], float)
     initial_theta = np.asarray(config["unfalsified"]["initial_theta"], float)
     fixed = {f.channel: f for f in fixed}
@@ -47,8 +47,7 @@ def write_figures(out_dir: Path, results, config, fixed=(), monte_carlo=None) ->
         paths.append(_region(out_dir / f"region_{r.channel}.png", r, config))
         final = r.theta_hat[np.flatnonzero(np.isfinite(r.theta_hat[:, 0]))[-1]]
         paths.append(_frequency(out_dir / f"frequency_{r.channel}.png", r.channel,
-                                true_model(config, r.channel), nominal_model(config, r.channel),
-                                W, final, nominal_theta, initial_theta))
+                                *models[r.channel], W, final, nominal_theta, initial_theta))
         paths.append(_tracking(out_dir / f"tracking_{r.channel}.png", r, fixed.get(r.channel)))
     if monte_carlo is not None and monte_carlo["runs"]:
         paths.append(_monte_carlo(out_dir / "monte_carlo.png", monte_carlo))

@@ -18,8 +18,7 @@ import time
 import numpy as np
 
 from .._validate import tolerance
-from ..sets.halfspace import BoundingBox
-from ..solution import Status
+from ..solution import BoundingBox, Status
 from . import _working_set as ws
 from ._common import box_rows, lp_backend, resolve_backend, scale_of
 from .emptiness import dual_bound, prove_empty

@@ -26,8 +26,7 @@ import numpy as np
 
 from .._validate import theta_vector, tolerance
 from ..errors import InvalidInputError
-from ..sets.halfspace import DEFAULT_TOL, Certificate
-from ..solution import Solution, Status
+from ..solution import DEFAULT_TOL, Certificate, Solution, Status
 from . import _working_set as ws
 from ._common import (
     box_rows,

@@ -16,8 +16,7 @@ import time
 import numpy as np
 
 from .._validate import theta_vector, tolerance
-from ..sets.halfspace import DEFAULT_TOL
-from ..solution import Solution, Status
+from ..solution import DEFAULT_TOL, Solution, Status
 from . import _working_set as ws
 from ._common import box_rows, qp_backend, resolve_backend, scale_of
 from .emptiness import prove_empty

@@ -266,11 +266,10 @@ def prune(S, *, solver=None, tol=1e-8) -> int:
 
 def _relaxed_copy(S, tol):
     """The set with every row relaxed by ``tol`` (normalised) and the box by tol · d, in the
-    same stored coordinates (same scale and origin)."""
-    from ..sets.quadratic import QuadraticSet
-
+    same stored coordinates (same scale and origin). Built as ``type(S)``: this module sits
+    below the set classes and does not import them."""
     d = S.scale
-    relaxed = QuadraticSet(S.lower - tol * d, S.upper + tol * d, scale=d, origin=S.origin)
+    relaxed = type(S)(S.lower - tol * d, S.upper + tol * d, scale=d, origin=S.origin)
     rows = S.rows()
     Q = rows.Q.copy()
     Q[:, -1, -1] -= tol

@@ -54,11 +54,8 @@ from .._validate import (
     tolerance,
 )
 from ..errors import InvalidInputError, PruningError
-from ..solution import Solution
+from ..solution import DEFAULT_TOL, BoundingBox, Certificate, Solution
 from ._box import BoxPrior
-
-DEFAULT_TOL = 1e-8
-"""Membership tolerance, relative: a row may be exceeded by ``tol · length_scale`` (θ units)."""
 
 _EPS = float(np.finfo(float).eps)
 _TINY = float(np.finfo(float).tiny)
@@ -94,29 +91,6 @@ class Violation:
     amount: float
     distance: float
     coordinate: int = -1
-
-
-@dataclass(frozen=True)
-class Certificate:
-    """The check of one point against every stored row and the box (``HalfspaceSet.certify``).
-
-    ``max_violation`` is a proven upper bound (θ units, ≥ 0) on the exact violation of every row as
-    the user gave it (divided by its norm) and of the box: the computed violation plus its rounding
-    bound. NaN when the point or a row holds NaN. ``slack`` is the computed ĥ − Ĝθ at the point.
-    """
-
-    certified: bool
-    max_violation: float
-    slack: np.ndarray
-
-
-@dataclass(frozen=True)
-class BoundingBox:
-    status: str
-    lower: np.ndarray | None
-    upper: np.ndarray | None
-    solve_time: float
-    n_solves: int
 
 
 @dataclass(frozen=True)

@@ -54,13 +54,9 @@ from .._validate import (
     tolerance,
 )
 from ..errors import InvalidInputError
-from ..solution import Solution
+from ..solution import DEFAULT_TOL, Certificate, Solution
 from ._box import BoxPrior
 from ._storage import GrowableRows
-from .halfspace import Certificate
-
-DEFAULT_TOL = 1e-8
-"""Membership tolerance in normalised units (rows) and scaled units θ/d (box)."""
 
 SYMMETRY_TOL = 1e-9
 """A is accepted as symmetric when max|A − Aᵀ| ≤ SYMMETRY_TOL · max|A| (it is then symmetrised)."""
