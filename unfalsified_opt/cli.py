@@ -28,6 +28,8 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--seed", type=int, default=None, help="seed for random elements")
     run.add_argument("--no-plot", action="store_true", help="do not write figures")
     run.add_argument("--quiet", action="store_true", help="no table, no progress bar")
+    _placement_arguments(run, "the scenario's independent parts (the spacecraft Monte Carlo "
+                         "draws)")
     falsify = sub.add_parser(
         "falsify", help="screen a controller bank on logged data (no closed loop): which "
         "candidates the data falsify, when and by how much")
@@ -46,6 +48,26 @@ def _parser() -> argparse.ArgumentParser:
     bench.add_argument("--seed", type=int, default=2026, help="seed of the synthetic problems")
     bench.add_argument("--quiet", action="store_true", help="no summary, no progress bar")
     return parser
+
+
+def _placement_arguments(parser, what: str) -> None:
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, default=None, metavar="K",
+                       help=f"run {what} on a local Dask cluster of K worker processes; 1 runs "
+                       "them in this process, without Dask (default: one per core)")
+    where.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                       help=f"run {what} on the existing Dask cluster at ADDRESS "
+                       "(tcp://HOST:PORT)")
+
+
+def _placement(args):
+    from .cluster import Placement, default_workers
+
+    if args.scheduler is not None:
+        return Placement(scheduler=args.scheduler)
+    if args.workers is not None and args.workers < 1:
+        raise InvalidInputError(f"--workers must be at least 1, got {args.workers}")
+    return Placement(workers=args.workers if args.workers is not None else default_workers())
 
 
 def _bench(args) -> int:
@@ -107,7 +129,8 @@ def _run(args) -> int:
     scenario_id = config["scenario"]
     check_config(scenario_id, config)
     out = _output_folder(args.out if args.out is not None else Path("runs") / scenario_id)
-    run(config, out, solver=args.solver, seed=args.seed, plot=not args.no_plot, quiet=args.quiet)
+    run(config, out, solver=args.solver, seed=args.seed, plot=not args.no_plot, quiet=args.quiet,
+        placement=_placement(args))
     return 0
 
 

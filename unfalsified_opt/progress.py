@@ -16,13 +16,13 @@ class NoProgress:
         pass
 
 
-def progress_meter(total: int, description: str, enabled: bool):
+def progress_meter(total: int, description: str, enabled: bool, unit: str = "step"):
     """A bar with ``update(n)`` and ``close()``; a no-op unless enabled and stderr is a TTY."""
     if not enabled or not sys.stderr.isatty():
         return NoProgress()
     from tqdm import tqdm
 
-    return tqdm(total=total, desc=description, unit="step", leave=False, file=sys.stderr)
+    return tqdm(total=total, desc=description, unit=unit, leave=False, file=sys.stderr)
 
 
 def run_with_progress(items, steps_per_item: int, description: str, enabled: bool, simulate):

@@ -72,12 +72,13 @@ def check_config(scenario_id: str, config: dict) -> None:
 
 
 def run(config: dict, out_dir, *, solver: str | None = None, seed: int | None = None,
-        plot: bool = True, quiet: bool = False) -> dict:
+        plot: bool = True, quiet: bool = False, placement=None) -> dict:
     """Run the scenario named by ``config["scenario"]``, write its outputs (SPEC §4.3) into
-    ``out_dir`` and return the summary."""
+    ``out_dir`` and return the summary. ``placement`` (a ``cluster.Placement``): where its
+    independent parts run, this process by default."""
     name = config["scenario"]
     return run_scenario(name, scenario(name), config, out_dir, solver=solver, seed=seed,
-                        plot=plot, quiet=quiet)
+                        plot=plot, quiet=quiet, placement=placement)
 
 
 __all__ = ["REGISTRY", "Entry", "Scenario", "check_config", "run", "scenario"]

@@ -18,18 +18,31 @@ from pathlib import Path
 
 import numpy as np
 
+from ..cluster import Placement, run_tasks
 from ..outputs import EventTable
 from ..progress import progress_meter, run_with_progress
 
 
 @dataclass
 class RunContext:
-    """What a run was asked for, plus the shared progress bars (silent when ``quiet``)."""
+    """What a run was asked for, plus the shared progress bars (silent when ``quiet``) and where
+    its independent parts run (``placement``: this process unless the caller says otherwise)."""
 
     name: str
     solver: str | None
     seed: int | None
     quiet: bool
+    placement: Placement = field(default_factory=Placement)
+
+    def map(self, function: Callable, args: Sequence[tuple], label: str) -> list:
+        """``[function(*a) for a in args]``, run where ``placement`` says (a Dask cluster for
+        more than one worker), under one bar; ``function`` must be a module-level function.
+        An exception in any call propagates."""
+        results: list = [None] * len(args)
+        run_tasks(function, list(enumerate(args)), placement=self.placement,
+                  on_result=results.__setitem__, progress=not self.quiet,
+                  description=f"{self.name} {label}")
+        return results
 
     def each(self, items: Sequence, steps_per_item: int, simulate: Callable, label: str = ""):
         """``[simulate(item, tick) for item in items]`` under one bar; ``tick(k)`` reports k steps
@@ -72,34 +85,52 @@ class Scenario:
 
 def run_scenario(name: str, scenario: Scenario, config: dict, out_dir, *,
                  solver: str | None = None, seed: int | None = None, plot: bool = True,
-                 quiet: bool = False) -> dict:
+                 quiet: bool = False, placement: Placement | None = None) -> dict:
     """Run ``scenario`` on ``config``, write summary.json, trajectory.npz, events.csv and
-    figures/*.png into ``out_dir``; return the summary as written."""
-    from ..outputs import versions, write_events, write_summary, write_trajectory
+    figures/*.png into ``out_dir``; return the summary as written. ``placement``: where the
+    scenario's independent parts (the spacecraft Monte Carlo draws) run; this process by
+    default."""
+    from ..outputs import write_events, write_summary, write_trajectory
 
     started = time.perf_counter()
     scenario.check_config(config)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
-    result = scenario.simulate(config, RunContext(name, solver, seed, quiet))
-    if "t" not in result.trajectories:
-        raise RuntimeError(f"scenario {name!r} returned trajectories without 't'")
+    result = simulate_checked(name, scenario, config, RunContext(
+        name, solver, seed, quiet, placement if placement is not None else Placement()))
     write_trajectory(out_dir, result.trajectories)
     write_events(out_dir, result.events)
     written = ["summary.json", "trajectory.npz", "events.csv"]
     if plot and result.figures is not None:
         result.figures(out_dir / "figures")
         written.append("figures/*.png")
-    summary = {"scenario": name, "parameters": config, "seed": seed, "solver": solver,
-               "solvers_answered": sorted(set(result.solvers_answered)),
-               "versions": versions(), "wall_time_s": time.perf_counter() - started,
-               **result.summary,
-               "outputs": {"trajectory_keys": result.trajectory_keys}}
+    summary = common_summary(name, config, seed, solver, result, time.perf_counter() - started)
     write_summary(out_dir, summary)
     if not quiet:
         print(result.report)
         print(f"\nwrote {out_dir}/" + ", ".join(written))
     return summary
+
+
+def simulate_checked(name: str, scenario: Scenario, config: dict,
+                     context: RunContext) -> ScenarioResult:
+    """``scenario.simulate`` (the configuration already checked), with the protocol's own check
+    of what it returned."""
+    result = scenario.simulate(config, context)
+    if "t" not in result.trajectories:
+        raise RuntimeError(f"scenario {name!r} returned trajectories without 't'")
+    return result
+
+
+def common_summary(name: str, config: dict, seed, solver, result: ScenarioResult,
+                   wall_time_s: float) -> dict:
+    """summary.json as SPEC §4.3 has it: the common fields, then the scenario's own."""
+    from ..outputs import versions
+
+    return {"scenario": name, "parameters": config, "seed": seed, "solver": solver,
+            "solvers_answered": sorted(set(result.solvers_answered)),
+            "versions": versions(), "wall_time_s": wall_time_s, **result.summary,
+            "outputs": {"trajectory_keys": result.trajectory_keys}}
 
 
 def significant(value, digits: int = 4) -> str:

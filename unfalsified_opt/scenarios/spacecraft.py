@@ -20,6 +20,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from ..cluster import Placement, run_tasks
 from ..config import (
     COUNT,
     FINITE,
@@ -431,40 +432,56 @@ def fixed_metrics(result: ChannelResult) -> dict:
             "falsified_by_its_data_at_s": result.falsified_at}
 
 
-def monte_carlo(config: dict, draws: int, seed: int, *, solver=None, progress=None) -> dict:
+def monte_carlo_draw(config: dict, shift: float, seed: int, index: int, solver=None) -> dict:
+    """One Monte Carlo draw: the elevation channel with the true mode at nominal × (1 + shift),
+    its noise seeded by (seed, 2, index); the per-draw record of ``monte_carlo``."""
+    import copy
+
+    cfg = copy.deepcopy(config)
+    cfg["plant"]["mode_uncertainty"] = float(shift)
+    result = simulate_channel(cfg, "elevation", rng=np.random.default_rng([seed, 2, index]),
+                              solver=solver)
+    m = channel_metrics(cfg, result, grid=False)
+    safety = zoom_safety(cfg, "elevation", result.unfalsified_set)
+    return {"mode_uncertainty": float(shift),
+            "mode_frequency_hz": float(cfg["plant"]["mode_frequency_hz"]) * (1 + shift),
+            "bounded": m["bounded"], "switches": m["switches"],
+            "last_switch_s": m["last_switch_s"], "final_theta": m["final_theta"],
+            "final_meets_spec": m["final_meets_spec_on_true_plant"],
+            "final_stable": m["final_peaks"]["stable"],
+            "final_W1_T_er": m["final_peaks"]["W1_T_er"],
+            "final_W2_T_ur": m["final_peaks"]["W2_T_ur"],
+            "nominal_meets_spec": m["nominal_meets_spec_on_true_plant"],
+            "safety_truly_meeting": safety["truly_meeting"],
+            "safety_truly_meeting_but_falsified": safety["truly_meeting_but_falsified"]}
+
+
+def monte_carlo(config: dict, draws: int, seed: int, *, solver=None, progress=None,
+                placement: Placement | None = None, quiet: bool = True) -> dict:
     """The elevation channel over the uncertain mode frequency: ``draws`` seeded runs with the
     true mode at nominal × (1 + U(lo, hi)); per draw whether the final controller meets the
     specification on that draw's plant, when the last switch happened, and the zoomed safety
-    grid. ``progress(1)`` is called after each draw."""
-    import copy
+    grid. ``progress(1)`` is called after each draw.
 
+    The draws run where ``placement`` says (this process by default; a Dask cluster for more
+    workers). Draw i's mode shift is the i-th of one stream seeded by (seed, 1) and its noise is
+    seeded by (seed, 2, i), so the numbers do not depend on the workers or their order."""
     lo, hi = (float(v) for v in config["monte_carlo"]["mode_uncertainty"])
     if not (-1.0 < lo <= hi):
         raise InvalidInputError("monte_carlo.mode_uncertainty must be [lo, hi], -1 < lo <= hi")
     rng = np.random.default_rng([seed, 1])
     shifts = rng.uniform(lo, hi, size=int(draws))
-    runs = []
-    for i, shift in enumerate(shifts):
-        cfg = copy.deepcopy(config)
-        cfg["plant"]["mode_uncertainty"] = float(shift)
-        result = simulate_channel(cfg, "elevation", rng=np.random.default_rng([seed, 2, i]),
-                                  solver=solver)
-        m = channel_metrics(cfg, result, grid=False)
-        safety = zoom_safety(cfg, "elevation", result.unfalsified_set)
-        runs.append({"mode_uncertainty": float(shift),
-                     "mode_frequency_hz": float(cfg["plant"]["mode_frequency_hz"]) * (1 + shift),
-                     "bounded": m["bounded"], "switches": m["switches"],
-                     "last_switch_s": m["last_switch_s"], "final_theta": m["final_theta"],
-                     "final_meets_spec": m["final_meets_spec_on_true_plant"],
-                     "final_stable": m["final_peaks"]["stable"],
-                     "final_W1_T_er": m["final_peaks"]["W1_T_er"],
-                     "final_W2_T_ur": m["final_peaks"]["W2_T_ur"],
-                     "nominal_meets_spec": m["nominal_meets_spec_on_true_plant"],
-                     "safety_truly_meeting": safety["truly_meeting"],
-                     "safety_truly_meeting_but_falsified":
-                         safety["truly_meeting_but_falsified"]})
+    runs: list = [None] * len(shifts)
+
+    def finished(i, run):
+        runs[i] = run
         if progress is not None:
             progress(1)
+
+    run_tasks(monte_carlo_draw,
+              [(i, (config, float(shift), seed, i, solver)) for i, shift in enumerate(shifts)],
+              placement=placement if placement is not None else Placement(),
+              on_result=finished, progress=not quiet, description="spacecraft Monte Carlo")
     last = np.array([r["last_switch_s"] for r in runs if r["last_switch_s"] is not None])
     return {
         "draws": len(runs), "seed": seed, "mode_uncertainty_range": [lo, hi],
@@ -512,11 +529,8 @@ def simulate(config: dict, context: RunContext) -> ScenarioResult:
     draws = int(config["monte_carlo"]["draws"])
     mc = None
     if draws > 0:
-        meter = context.meter(draws, "Monte Carlo")
-        try:
-            mc = monte_carlo(config, draws, seed, solver=context.solver, progress=meter.update)
-        finally:
-            meter.close()
+        mc = monte_carlo(config, draws, seed, solver=context.solver,
+                         placement=context.placement, quiet=context.quiet)
     arrays = {"t": results[0].t, "channels": np.array(channels)}
     for r in results:
         for key in ("r", "y", "u", "theta_hat"):
