@@ -1,5 +1,5 @@
 """Command line: ``unfalsified-opt list | run NAME|FILE.toml [options] | bench [options] |
-falsify DATA --bank BANK.toml [options]``."""
+falsify DATA --bank BANK.toml [options] | sweep NAME|FILE.toml --out DIR [options]``."""
 
 from __future__ import annotations
 
@@ -40,6 +40,31 @@ def _parser() -> argparse.ArgumentParser:
                          help="output folder (default: runs/falsify-<data name>)")
     falsify.add_argument("--no-plot", action="store_true", help="do not write figures")
     falsify.add_argument("--quiet", action="store_true", help="print nothing on success")
+    sweep = sub.add_parser(
+        "sweep", help="run a scenario over a grid of values and/or seeded random draws, on "
+        "Dask; resumable (records per task under --out)")
+    sweep.add_argument("scenario", help="scenario name or .toml file (its [sweep] table "
+                       "declares the distributions of the draws)")
+    sweep.add_argument("--vary", action="append", default=[], metavar="KEY=VALUES",
+                       help="an axis: KEY=1,2,3 or KEY=[1,2,3] or KEY=lo:hi:n or "
+                       "KEY=lo:hi:n:log (repeatable: a full grid)")
+    sweep.add_argument("--draws", type=int, default=0, metavar="N",
+                       help="seeded random draws per grid point (default 0)")
+    sweep.add_argument("--seed", type=int, default=0, help="seed of the draws (default 0)")
+    sweep.add_argument("--metric", dest="metrics", action="append", default=[],
+                       metavar="PATH", help="a path into summary.json to tabulate, e.g. "
+                       "channels.elevation.final_meets_spec_on_true_plant (repeatable)")
+    sweep.add_argument("--set", dest="overrides", action="append", default=[],
+                       metavar="KEY=VALUE", help="override a configuration value of every run")
+    sweep.add_argument("--solver", default=None, help="solver backend for the selection rules")
+    sweep.add_argument("--out", type=Path, required=True,
+                       help="the sweep's folder (records, table, figures); the same --out "
+                       "resumes")
+    sweep.add_argument("--retry-failed", action="store_true",
+                       help="recompute the tasks whose record is an error")
+    sweep.add_argument("--no-plot", action="store_true", help="do not write figures")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
+    _placement_arguments(sweep, "the tasks")
     bench = sub.add_parser("bench", help="benchmark every solver backend and engine strategy "
                            "on synthetic and captured robot-arm event problems")
     bench.add_argument("--out", type=Path, default=Path("runs") / "bench",
@@ -117,7 +142,7 @@ def _output_folder(out: Path) -> Path:
 
 
 def _run(args) -> int:
-    from .config import apply_overrides, load_config
+    from .config import apply_overrides, load_config, without_sweep
     from .scenarios import check_config, run
     from .solvers import get_backend
 
@@ -125,13 +150,45 @@ def _run(args) -> int:
         get_backend(args.solver)  # fail fast on an unknown name
     if args.seed is not None and args.seed < 0:
         raise InvalidInputError(f"--seed must be a non-negative integer, got {args.seed}")
-    config = apply_overrides(load_config(args.scenario), args.overrides)
+    config = apply_overrides(without_sweep(load_config(args.scenario)), args.overrides)
     scenario_id = config["scenario"]
     check_config(scenario_id, config)
     out = _output_folder(args.out if args.out is not None else Path("runs") / scenario_id)
     run(config, out, solver=args.solver, seed=args.seed, plot=not args.no_plot, quiet=args.quiet,
         placement=_placement(args))
     return 0
+
+
+def _sweep(args) -> int:
+    from .sweep import Sweep
+    from .sweep.report import report
+
+    vary = {}
+    for item in args.vary:
+        key, sep, spec = item.partition("=")
+        if not sep or not key.strip():
+            raise InvalidInputError(f"--vary expects KEY=VALUES, got {item!r}")
+        if key.strip() in vary:
+            raise InvalidInputError(f"--vary {key.strip()}: given twice")
+        vary[key.strip()] = spec
+    sweep = Sweep(args.scenario, out=args.out, vary=vary, draws=args.draws, seed=args.seed,
+                  metrics=args.metrics, overrides=args.overrides, solver=args.solver,
+                  retry_failed=args.retry_failed)
+    placement = _placement(args)
+    try:
+        table = sweep.run(workers=None if placement.scheduler else placement.workers,
+                          scheduler=placement.scheduler, progress=not args.quiet,
+                          plot=not args.no_plot)
+    except KeyboardInterrupt:
+        done = sweep.table()
+        print(f"unfalsified-opt: interrupted: {int((done['status'] != 'missing').sum())} of "
+              f"{len(done)} tasks have records in {args.out}; run the same command again to "
+              "compute the rest", file=sys.stderr)
+        return 130
+    if not args.quiet:
+        print(report(sweep, table))
+    outcome = table.attrs["outcome"]
+    return 1 if outcome.lost else 0
 
 
 def _falsify(args) -> int:
@@ -152,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
             return _bench(args)
         if args.command == "falsify":
             return _falsify(args)
+        if args.command == "sweep":
+            return _sweep(args)
         return _run(args)
     except (InvalidInputError, UnknownOptionError, UnknownSolverError) as exc:
         print(f"unfalsified-opt: error: {exc}", file=sys.stderr)

@@ -47,7 +47,7 @@ def _check_against_packaged(config: dict, path: Path) -> None:
     """A scenario file of a packaged scenario has exactly the packaged file's keys: a missing
     key would fail deep inside the run, and a misspelt one would be silently ignored."""
     packaged = load_config(config["scenario"])
-    have, want = set(_keys(config)), set(_keys(packaged))
+    have, want = (set(_keys(without_sweep(c))) for c in (config, packaged))
     unknown = sorted(have - want)
     if unknown:
         close = difflib.get_close_matches(unknown[0], sorted(want), n=3)
@@ -58,6 +58,16 @@ def _check_against_packaged(config: dict, path: Path) -> None:
         raise InvalidInputError(
             f"{path}: missing {', '.join(missing)} (a {config['scenario']!r} file needs every "
             f"key of the packaged scenarios/{config['scenario']}.toml)")
+
+
+SWEEP_TABLE = "sweep"
+"""The optional table of a scenario file that declares the distributions of a sweep's random
+draws (``unfalsified_opt.sweep``); it is not part of the scenario's configuration."""
+
+
+def without_sweep(config: dict) -> dict:
+    """``config`` without its ``[sweep]`` table (a shallow copy)."""
+    return {k: v for k, v in config.items() if k != SWEEP_TABLE}
 
 
 def _keys(config: dict, prefix: str = "") -> list[str]:
@@ -74,8 +84,16 @@ def _coerce(key: str, text: str, current):
         value = tomllib.loads(f"v = {text}")["v"]
     except tomllib.TOMLDecodeError:
         value = text  # a bare word is a string (e.g. --set unfalsified.prior=inertia)
+    return coerce_value(key, value, current, shown=repr(text), source="--set")
+
+
+def coerce_value(key: str, value, current, *, shown: str | None = None, source: str = "--set"):
+    """``value`` in the type of the current value of ``key`` (an int where a float is is a
+    float; a list of ints where a list of floats is, floats), or InvalidInputError naming
+    ``source`` and the key."""
+    shown = repr(value) if shown is None else shown
     if isinstance(current, bool) != isinstance(value, bool):
-        raise InvalidInputError(f"--set {key}: expected a boolean, got {text!r}")
+        raise InvalidInputError(f"{source} {key}: expected a boolean, got {shown}")
     if isinstance(current, float) and isinstance(value, int) and not isinstance(value, bool):
         value = float(value)
     if isinstance(current, list) and isinstance(value, list):
@@ -85,8 +103,37 @@ def _coerce(key: str, text: str, current):
         return value
     if type(value) is not type(current):
         raise InvalidInputError(
-            f"--set {key}: expected {type(current).__name__} like {current!r}, got {text!r}")
+            f"{source} {key}: expected {type(current).__name__} like {current!r}, got {shown}")
     return value
+
+
+def config_keys(config: dict) -> list[str]:
+    """Every leaf key of ``config`` as ``section.key``."""
+    return _keys(config)
+
+
+def check_known(key: str, known: list[str], source: str = "option") -> None:
+    """UnknownOptionError for a key that ``config`` does not have, with the closest names."""
+    if key not in known:
+        close = difflib.get_close_matches(key, known, n=3)
+        hint = f"; did you mean {', '.join(close)}?" if close else ""
+        raise UnknownOptionError(f"unknown {source} {key!r}{hint}")
+
+
+def get_value(config: dict, key: str):
+    node = config
+    for part in key.split("."):
+        node = node[part]
+    return node
+
+
+def set_value(config: dict, key: str, value) -> None:
+    """Set the (known, already coerced) leaf ``key`` of ``config`` in place."""
+    *sections, leaf = key.split(".")
+    node = config
+    for section in sections:
+        node = node[section]
+    node[leaf] = value
 
 
 def apply_overrides(config: dict, overrides: list[str]) -> dict:
@@ -98,15 +145,8 @@ def apply_overrides(config: dict, overrides: list[str]) -> dict:
             raise InvalidInputError(f"--set expects key=value, got {item!r}")
         key, text = item.split("=", 1)
         key = key.strip()
-        if key not in known:
-            close = difflib.get_close_matches(key, known, n=3)
-            hint = f"; did you mean {', '.join(close)}?" if close else ""
-            raise UnknownOptionError(f"unknown option {key!r}{hint}")
-        *sections, leaf = key.split(".")
-        node = config
-        for section in sections:
-            node = node[section]
-        node[leaf] = _coerce(key, text.strip(), node[leaf])
+        check_known(key, known)
+        set_value(config, key, _coerce(key, text.strip(), get_value(config, key)))
     return config
 
 

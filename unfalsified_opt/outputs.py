@@ -28,15 +28,17 @@ def versions() -> dict:
     return found
 
 
-def _jsonable(value):
+def jsonable(value):
+    """``value`` as plain JSON types: arrays as lists, NumPy scalars as Python ones, NaN as null
+    and ±inf as the strings "inf"/"-inf" (summary.json is strict JSON)."""
     if isinstance(value, dict):
-        return {str(k): _jsonable(v) for k, v in value.items()}
+        return {str(k): jsonable(v) for k, v in value.items()}
     if isinstance(value, list | tuple):
-        return [_jsonable(v) for v in value]
+        return [jsonable(v) for v in value]
     if isinstance(value, np.ndarray):
-        return _jsonable(value.tolist())
+        return jsonable(value.tolist())
     if isinstance(value, np.generic):
-        return _jsonable(value.item())
+        return jsonable(value.item())
     if isinstance(value, float) and not math.isfinite(value):
         return None if math.isnan(value) else ("inf" if value > 0 else "-inf")
     return value
@@ -67,7 +69,7 @@ class EventTable:
 
 def write_summary(out_dir: Path, summary: dict) -> Path:
     path = out_dir / "summary.json"
-    path.write_text(json.dumps(_jsonable(summary), indent=2) + "\n", encoding="utf-8")
+    path.write_text(json.dumps(jsonable(summary), indent=2) + "\n", encoding="utf-8")
     return path
 
 

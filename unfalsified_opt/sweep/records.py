@@ -1,0 +1,171 @@
+"""A sweep's folder: the manifest, one record per finished task, and the table rebuilt from them.
+
+    DIR/sweep.json            what the sweep is (its identity digest, scenario, axes, draws...)
+    DIR/records/<task>.json   one per finished task, written atomically when its result arrives
+    DIR/table.parquet, .csv   one row per task, rebuilt from the records at the end of each run
+    DIR/summary.json          per-metric statistics over the finished tasks
+    DIR/figures/*.png
+
+A record is written to a temporary file in the same folder, flushed to disk and renamed over its
+final name (``os.replace``), so a record is either absent or complete, whatever kills the
+process. The records are the data; everything else is rebuilt from them.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+from ..errors import InvalidInputError
+from ..outputs import jsonable
+
+MANIFEST = "sweep.json"
+RECORDS = "records"
+FORMAT = "unfalsified_opt sweep 1"
+OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "figures"}
+"""What a sweep folder may hold; another file means the folder is not (only) a sweep's."""
+
+
+def write_json_atomic(path: Path, document) -> None:
+    """``document`` as JSON at ``path``, complete or not at all."""
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    with open(tmp, "w", encoding="utf-8") as fh:
+        json.dump(jsonable(document), fh, indent=1, allow_nan=False)
+        fh.write("\n")
+        fh.flush()
+        os.fsync(fh.fileno())
+    os.replace(tmp, path)
+    try:  # the rename itself survives a power cut only once the folder is synced
+        fd = os.open(path.parent, os.O_RDONLY)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
+
+
+class RecordStore:
+    """The records of one sweep under ``folder``; refuses a folder that holds another sweep's."""
+
+    def __init__(self, folder: Path, manifest: dict):
+        self.folder = Path(folder)
+        self.records = self.folder / RECORDS
+        self._open(manifest)
+
+    def _open(self, manifest: dict) -> None:
+        folder = self.folder
+        if folder.exists() and not folder.is_dir():
+            raise InvalidInputError(f"--out {folder}: exists and is not a folder")
+        path = folder / MANIFEST
+        if path.exists():
+            try:
+                found = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError) as exc:
+                raise InvalidInputError(f"--out {folder}: {MANIFEST} is unreadable ({exc}); "
+                                        "it is not a sweep folder this version wrote") from exc
+            if not isinstance(found, dict) or found.get("format") != FORMAT:
+                raise InvalidInputError(f"--out {folder}: {MANIFEST} is not a sweep manifest "
+                                        f"of format {FORMAT!r}")
+            if found.get("identity") != manifest["identity"]:
+                raise InvalidInputError(
+                    f"--out {folder} holds the records of another sweep ({describe(found)}); "
+                    f"this one is {describe(manifest)}. Choose another --out, or remove the "
+                    "folder to start over")
+        else:
+            if folder.is_dir():
+                foreign = sorted(p.name for p in folder.iterdir() if p.name not in OUTPUTS)
+                if foreign or (folder / RECORDS).exists():
+                    raise InvalidInputError(
+                        f"--out {folder}: not a sweep folder (it holds "
+                        f"{', '.join(foreign[:3]) or RECORDS + '/ without ' + MANIFEST}); "
+                        "choose an empty or new folder")
+            try:
+                folder.mkdir(parents=True, exist_ok=True)
+            except OSError as exc:
+                raise InvalidInputError(f"--out {folder}: cannot create it ({exc})") from exc
+            write_json_atomic(path, manifest)
+        self.records.mkdir(exist_ok=True)
+
+    def finished(self) -> tuple[dict[str, dict], list[str]]:
+        """The records on disk by task id, and the names of files that are not valid records
+        (left out: their tasks count as not done)."""
+        found, bad = {}, []
+        for path in sorted(self.records.glob("*.json")):
+            try:
+                record = json.loads(path.read_text(encoding="utf-8"))
+            except (OSError, ValueError):
+                bad.append(path.name)
+                continue
+            if not isinstance(record, dict) or record.get("task") != path.stem:
+                bad.append(path.name)
+                continue
+            found[path.stem] = record
+        return found, bad
+
+    def write(self, record: dict) -> None:
+        write_json_atomic(self.records / f"{record['task']}.json", record)
+
+
+def describe(manifest: dict) -> str:
+    axes = ", ".join(f"{k} over {len(v)} values" for k, v in manifest.get("vary", {}).items())
+    parts = [f"scenario {manifest.get('scenario')!r}", axes or "no axes",
+             f"seed {manifest.get('seed')}"]
+    if manifest.get("distributions"):
+        parts.append("draws of " + ", ".join(manifest["distributions"]))
+    return ", ".join(parts)
+
+
+# ---------------------------------------------------------------------- metric paths
+MISSING = object()
+
+
+def resolve(summary, path: str):
+    """The value at ``path`` (``a.b.0.c``: dict keys, list indices) in ``summary``, or MISSING.
+    A key that itself holds dots (``unfalsified_count_at.0.75``) is found too: at each level the
+    shortest run of path components that names a key is taken."""
+    return _resolve(summary, path.split("."))
+
+
+def _resolve(node, parts: list[str]):
+    if not parts:
+        return node
+    if isinstance(node, dict):
+        for n in range(1, len(parts) + 1):
+            key = ".".join(parts[:n])
+            if key in node:
+                found = _resolve(node[key], parts[n:])
+                if found is not MISSING:
+                    return found
+        return MISSING
+    if isinstance(node, list):
+        try:
+            i = int(parts[0])
+        except ValueError:
+            return MISSING
+        return _resolve(node[i], parts[1:]) if 0 <= i < len(node) else MISSING
+    return MISSING
+
+
+def leaf_paths(summary, prefix: str = "") -> list[str]:
+    """Every path to a value in ``summary`` (for error messages)."""
+    out = []
+    if isinstance(summary, dict):
+        for k, v in summary.items():
+            out.extend(leaf_paths(v, f"{prefix}{k}.") if isinstance(v, dict) else
+                       [f"{prefix}{k}"])
+    return out
+
+
+def cell(value):
+    """A metric value as a table cell: numbers, booleans, text and None as they are; lists and
+    mappings as JSON text; ±inf as floats."""
+    if value == "inf" or value == "-inf":
+        return math.inf if value == "inf" else -math.inf
+    if isinstance(value, list | dict):
+        return json.dumps(value, sort_keys=True)
+    return value
