@@ -32,15 +32,15 @@ from ..config import (
     check_steps,
     check_values,
 )
-from ..controllers.computed_torque import computed_torque
-from ..controllers.slotine_li import SlotineLiGains, slotine_li_step
+from ..controllers.computed_torque import computed_torque_floats
+from ..controllers.slotine_li import SlotineLiGains, slotine_li_step_floats
 from ..errors import InvalidInputError
 from ..loop import Event, Supervisor, SupervisorConfig
 from ..outputs import EventTable, answered_solvers
 from ..plants.two_link_arm import ArmParameters, forward_dynamics, regressor
 from ..select.rules import make_rule
 from ..sets.halfspace import HalfspaceSet
-from ..sim import rk4_step
+from ..sim import rk4_step_floats
 from .base import RunContext, Scenario, ScenarioResult
 
 CONTROLLERS = ("unfalsified", "slotine_li")
@@ -174,37 +174,41 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
     substeps = int(sim["rk4_substeps"])
     period_steps = int(round(float(plant["payload_period"]) / dt))
     light, heavy = payload_thetas(plant)
-    amp_d = np.asarray(plant["disturbance_amplitude"], dtype=float)
-    w_d = 2.0 * math.pi * np.asarray(plant["disturbance_frequency_hz"], dtype=float)
+    amp_d = [float(v) for v in plant["disturbance_amplitude"]]
+    w_d = [2.0 * math.pi * float(v) for v in plant["disturbance_frequency_hz"]]
     amp_q = np.radians(np.asarray(traj["amplitude_deg"], dtype=float))
     w_q = 2.0 * math.pi * float(traj["frequency_hz"])
     tau = case.tau
     limit = float(sim["divergence_error"])
 
+    # The per-sample work runs on Python floats (state, θ, torques): NumPy's fixed cost per call
+    # on 2- and 6-element arrays was most of the plant's and the controller's time.
     def rhs(t, x, u, theta):
         """Plant and actuator: x = (q, q̇, actuator output); pure, evaluated at RK4 stages."""
         d0 = amp_d[0] * math.sin(w_d[0] * t)
         d1 = amp_d[1] * math.sin(w_d[1] * t)
         if tau > 0.0:
             torque = (x[4] + d0, x[5] + d1)
-            dua = ((u[0] - x[4]) / tau, (u[1] - x[5]) / tau)
+            dua0, dua1 = (u[0] - x[4]) / tau, (u[1] - x[5]) / tau
         else:
             torque = (u[0] + d0, u[1] + d1)
-            dua = (0.0, 0.0)
-        qdd = forward_dynamics(theta, x[0:2], x[2:4], torque)
-        return np.array([x[2], x[3], qdd[0], qdd[1], dua[0], dua[1]])
+            dua0 = dua1 = 0.0
+        qdd0, qdd1 = forward_dynamics(theta, x[0:2], x[2:4], torque)
+        return x[2], x[3], qdd0, qdd1, dua0, dua1
 
-    x = np.array([*plant["q0"], *plant["qdot0"], 0.0, 0.0], dtype=float)
+    x = [*(float(v) for v in plant["q0"]), *(float(v) for v in plant["qdot0"]), 0.0, 0.0]
     t_grid = np.arange(n_steps) * dt
-    q_log = np.full((n_steps, 2), np.nan)
-    qref_log = np.empty((n_steps, 2))
-    u_log = np.full((n_steps, 2), np.nan)
-    th_log = np.full((n_steps, 4), np.nan)
-    true_log = np.empty((n_steps, 4))
+    # one row per sample, (q, u, θ̂), written with one assignment; NaN after a divergence
+    log = np.full((n_steps, 8), np.nan)
     q_ref = amp_q[:, None] * (1.0 - np.cos(w_q * t_grid))[None, :]
     qdot_ref = amp_q[:, None] * w_q * np.sin(w_q * t_grid)[None, :]
     qddot_ref = amp_q[:, None] * w_q * w_q * np.cos(w_q * t_grid)[None, :]
-    qref_log[:] = q_ref.T
+    qref_log = np.ascontiguousarray(q_ref.T)
+    heavy_now = (np.arange(n_steps) // period_steps) % 2 == 1
+    true_log = np.where(heavy_now[:, None], heavy, light)
+    light_f, heavy_f = light.tolist(), heavy.tolist()
+    ref_q, ref_qd, ref_qdd = q_ref.T.tolist(), qdot_ref.T.tolist(), qddot_ref.T.tolist()
+    ref_q.append(ref_q[-1])  # the error after the last step is measured against the last q_d
 
     supervisor = None
     if case.controller == "unfalsified":
@@ -225,42 +229,48 @@ def simulate_case(config: dict, case: ArmCase, *, solver: str | None = None,
         reset_steps = int(round(float(cfg["reset_period"]) / dt))
         d_bar = np.asarray(cfg["d_bar"], dtype=float)
         tags = np.array([0, 1])
+        acting, theta_hat = None, None
     elif case.controller == "slotine_li":
         cfg = config["slotine_li"]
         gains = SlotineLiGains(kd=float(cfg["kd"]), lam=float(cfg["lambda"]),
                                gamma=tuple(float(g) for g in cfg["gamma"]))
-        theta_hat = np.asarray(cfg["theta0"], dtype=float)
+        theta_hat = tuple(float(v) for v in cfg["theta0"])
     else:
         raise InvalidInputError(f"unknown controller {case.controller!r}; choose {CONTROLLERS}")
 
     diverged_at = None
     for k in range(n_steps):
         t = k * dt
-        theta_true = light if (k // period_steps) % 2 == 0 else heavy
-        true_log[k] = theta_true
+        theta_true = heavy_f if (k // period_steps) % 2 else light_f
         q, qdot = x[0:2], x[2:4]
         if supervisor is not None:
             if k > 0 and k % reset_steps == 0:
                 supervisor.reset_data(t)
-            theta_hat = supervisor.active_theta(t)
-            u = computed_torque(theta_hat, q, qdot, q_ref[:, k], qdot_ref[:, k],
-                                qddot_ref[:, k], lam)
+            active = supervisor.active_theta(t)
+            if active is not acting:
+                acting, theta_hat = active, active.tolist()
+            u = computed_torque_floats(theta_hat, q, qdot, ref_q[k], ref_qd[k], ref_qdd[k],
+                                       lam)
             # the accelerometer: the plant's q̈ at t_k with the torque acting at t_k
             qddot = rhs(t, x, u, theta_true)[2:4]
-            supervisor.observe_slabs(t, regressor(q, qdot, qddot), u, d_bar, tag=tags)
+            supervisor.observe_slabs(t, regressor(q, qdot, qddot), np.array(u), d_bar,
+                                     tag=tags)
+            log[k] = (*q, *u, *theta_hat)
         else:
-            u, theta_next = slotine_li_step(gains, theta_hat, q, qdot, q_ref[:, k],
-                                            qdot_ref[:, k], qddot_ref[:, k], dt)
-        q_log[k], u_log[k], th_log[k] = q, u, theta_hat
-        if supervisor is None:
+            u, theta_next = slotine_li_step_floats(gains, theta_hat, q, qdot, ref_q[k],
+                                                   ref_qd[k], ref_qdd[k], dt)
+            log[k] = (*q, *u, *theta_hat)
             theta_hat = theta_next
-        x = rk4_step(rhs, t, x, u, theta_true, dt, substeps)
-        error = np.max(np.abs(x[0:2] - q_ref[:, min(k + 1, n_steps - 1)]))
-        if not (np.all(np.isfinite(x)) and error <= limit):
+        x = rk4_step_floats(rhs, t, x, u, theta_true, dt, substeps)
+        reached = ref_q[k + 1]
+        if not (abs(x[0] - reached[0]) <= limit and abs(x[1] - reached[1]) <= limit
+                and all(map(math.isfinite, x))):
             diverged_at = t + dt
             break
         if progress is not None and k % 100 == 0:
             progress(k)
+    q_log, u_log, th_log = (np.ascontiguousarray(log[:, cols]) for cols in
+                            (slice(0, 2), slice(2, 4), slice(4, 8)))
     events = supervisor.events if supervisor is not None else []
     return CaseResult(case, t_grid, q_log, qref_log, u_log, th_log, true_log, diverged_at,
                       time.perf_counter() - started, events)
