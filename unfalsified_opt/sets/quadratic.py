@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import (
+    TAG_LIMIT,
     finite_matrix,
     finite_vector,
     integer_tags,
@@ -242,6 +243,47 @@ class QuadraticSet(BoxPrior):
         Q[:, -1, :-1] = -B
         Q[:, -1, -1] = C
         return self._append(Q, None, time_stamps(t, m), integer_tags(tag, m), prior)
+
+    def add_quadratic_lean(self, A, B, C, t=None, tag=None) -> slice:
+        """The loop's append: the rows ``add_quadratic`` would store, with cheaper checks.
+
+        The fast path takes what a loop passes every sample: float64 arrays A (m, n, n),
+        B (m, n), C (m,), a float (or None) ``t`` and an integer array (or None) ``tag``. It
+        checks their shapes, the finiteness of the new numbers, A's symmetry and the tags'
+        range, and then runs the same normalisation and classification as ``add_quadratic``,
+        so the stored rows are bit for bit the same. Anything else (lists, scalars, other
+        dtypes, a bad value) is handed to ``add_quadratic``, which raises the same
+        InvalidInputError it always does; a rejected update leaves the set unchanged.
+        """
+        n = self._n
+        if not (type(A) is np.ndarray and type(B) is np.ndarray and type(C) is np.ndarray
+                and A.dtype == np.float64 and B.dtype == np.float64 and C.dtype == np.float64
+                and A.ndim == 3 and A.shape[1:] == (n, n) and B.shape == (A.shape[0], n)
+                and C.shape == (A.shape[0],)):
+            return self.add_quadratic(A, B, C, t, tag=tag)
+        m = A.shape[0]
+        if t is not None and not (isinstance(t, float) and np.isfinite(t)):
+            return self.add_quadratic(A, B, C, t, tag=tag)
+        if tag is not None and not (type(tag) is np.ndarray and tag.dtype == np.int64
+                                    and tag.shape == (m,)):
+            return self.add_quadratic(A, B, C, t, tag=tag)
+        if not (np.isfinite(A).all() and np.isfinite(B).all() and np.isfinite(C).all()):
+            return self.add_quadratic(A, B, C, t, tag=tag)  # raises, naming the entry
+        if m and n > 1:
+            asym = np.abs(A - A.transpose(0, 2, 1)).max(axis=(1, 2))
+            if (asym > SYMMETRY_TOL * np.abs(A).max(axis=(1, 2))).any():
+                return self.add_quadratic(A, B, C, t, tag=tag)  # raises, naming the row
+        if tag is not None and m and not (tag.max() < TAG_LIMIT and tag.min() > -TAG_LIMIT):
+            return self.add_quadratic(A, B, C, t, tag=tag)
+        k = n + 1
+        Q = np.empty((m, k, k))
+        Q[:, :-1, :-1] = A
+        Q[:, :-1, -1] = -B
+        Q[:, -1, :-1] = -B
+        Q[:, -1, -1] = C
+        stamps = np.full(m, np.nan if t is None else float(t))
+        tags = np.full(m, -1, dtype=np.int64) if tag is None else tag.copy()
+        return self._append(Q, None, stamps, tags, False)
 
     def add_halfspaces(self, G, h, t=None, *, tag=None, prior: bool = False) -> slice:
         """Append linear rows Gθ ≤ h (as in HalfspaceSet); returns their index range.
