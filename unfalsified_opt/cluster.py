@@ -41,6 +41,7 @@ class Placement:
 
     workers: int = 1
     scheduler: str | None = None
+    timeout_s: float = CONNECT_TIMEOUT_S
 
     def __post_init__(self):
         if self.scheduler is not None:
@@ -116,7 +117,7 @@ class _Meter:
 def connect(placement: Placement, *, n_tasks: int | None = None):
     """A ``distributed.Client`` for ``placement`` (not for in-process runs), and the cluster it
     owns (None for an existing scheduler). An unreachable scheduler is refused within
-    ``CONNECT_TIMEOUT_S`` with an error naming the address; so is one whose workers cannot import
+    ``placement.timeout_s`` with an error naming the address; so is one whose workers cannot import
     this package, or import another version of it."""
     from distributed import Client, LocalCluster
 
@@ -128,10 +129,10 @@ def connect(placement: Placement, *, n_tasks: int | None = None):
                                silence_logs=logging.ERROR)
         return Client(cluster), cluster
     try:
-        client = Client(placement.scheduler, timeout=f"{CONNECT_TIMEOUT_S}s")
+        client = Client(placement.scheduler, timeout=f"{placement.timeout_s}s")
     except (OSError, TimeoutError) as exc:
         raise InvalidInputError(
-            f"scheduler {placement.scheduler}: unreachable within {CONNECT_TIMEOUT_S:g} s "
+            f"scheduler {placement.scheduler}: unreachable within {placement.timeout_s:g} s "
             f"({type(exc).__name__}: {exc})") from exc
     _check_workers(client, placement.scheduler)
     return client, None

@@ -20,7 +20,7 @@ import traceback
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from ..cluster import Placement, TaskRun, connect, default_workers, run_tasks
+from ..cluster import CONNECT_TIMEOUT_S, Placement, TaskRun, connect, default_workers, run_tasks
 from ..config import SWEEP_TABLE, apply_overrides, load_config, without_sweep
 from ..errors import InvalidInputError
 from ..scenarios import scenario as registered_scenario
@@ -134,14 +134,17 @@ class Sweep:
                 "seed": self.seed, "solver": self.solver, "versions": versions()}
 
     def run(self, workers: int | None = None, scheduler: str | None = None, *,
-            progress: bool = False, plot: bool = True):
+            progress: bool = False, plot: bool = True,
+            connect_timeout_s: float = CONNECT_TIMEOUT_S):
         """Compute what the folder does not hold yet, then rebuild and return the table (a
         pandas DataFrame, also written as table.parquet and table.csv). ``workers``: processes
         of a local Dask cluster (1: this process, without Dask; default: one per core);
-        ``scheduler``: the address of an existing Dask cluster instead."""
+        ``scheduler``: the address of an existing Dask cluster instead, refused if it does not
+        answer within ``connect_timeout_s``."""
         if workers is not None and scheduler is not None:
             raise InvalidInputError("give workers or scheduler, not both")
-        placement = Placement(scheduler=scheduler) if scheduler is not None else Placement(
+        placement = Placement(scheduler=scheduler, timeout_s=connect_timeout_s) if (
+            scheduler is not None) else Placement(
             workers=default_workers() if workers is None else workers)
         started = time.perf_counter()
         store = RecordStore(self.out, self.manifest())
@@ -253,6 +256,8 @@ class Sweep:
             rows.append(row)
         frame = pd.DataFrame(rows)
         frame["draw"] = frame["draw"].astype("Int64")
+        for text in ("task", "status", "error"):  # the same dtype whatever the records hold
+            frame[text] = frame[text].astype("string")
         return frame
 
 

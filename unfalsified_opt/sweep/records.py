@@ -21,6 +21,7 @@ from pathlib import Path
 from ..errors import InvalidInputError
 from ..outputs import jsonable
 
+MISSING = object()
 MANIFEST = "sweep.json"
 RECORDS = "records"
 FORMAT = "unfalsified_opt sweep 1"
@@ -73,9 +74,9 @@ class RecordStore:
                                         f"of format {FORMAT!r}")
             if found.get("identity") != manifest["identity"]:
                 raise InvalidInputError(
-                    f"--out {folder} holds the records of another sweep ({describe(found)}); "
-                    f"this one is {describe(manifest)}. Choose another --out, or remove the "
-                    "folder to start over")
+                    f"--out {folder} holds the records of another sweep ({describe(found)}; "
+                    f"it differs from this one in {differences(found, manifest)}). Choose "
+                    "another --out, or remove the folder to start over")
         else:
             if folder.is_dir():
                 foreign = sorted(p.name for p in folder.iterdir() if p.name not in OUTPUTS)
@@ -120,8 +121,32 @@ def describe(manifest: dict) -> str:
     return ", ".join(parts)
 
 
+def differences(found: dict, manifest: dict) -> str:
+    """What makes two manifests different sweeps, named (configuration keys by name)."""
+    out = []
+    for field in ("scenario", "seed", "solver", "vary", "distributions"):
+        if json.dumps(jsonable(found.get(field)), sort_keys=True) != json.dumps(
+                jsonable(manifest.get(field)), sort_keys=True):
+            out.append(field)
+    a, b = _flat(found.get("config", {})), _flat(jsonable(manifest.get("config", {})))
+    keys = sorted(k for k in set(a) | set(b) if a.get(k, MISSING) != b.get(k, MISSING))
+    if keys:
+        out.append("the configuration (" + ", ".join(keys[:4]) + (", ..." if len(keys) > 4
+                                                                 else "") + ")")
+    return ", ".join(out) or "the version of its records"
+
+
+def _flat(config, prefix: str = "") -> dict:
+    out = {}
+    for k, v in (config.items() if isinstance(config, dict) else ()):
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = json.dumps(v, sort_keys=True)
+    return out
+
+
 # ---------------------------------------------------------------------- metric paths
-MISSING = object()
 
 
 def resolve(summary, path: str):
