@@ -117,6 +117,106 @@ def numpy_floor(raw_G, raw_h, theta) -> float:
     return float(np.max((raw_G / norms[:, None]) @ theta - raw_h / norms))
 
 
+class PerSampleFloor:
+    """The per-sample floor of issue 15: NumPy on preallocated arrays, one sample's k slabs
+    normalised into 2k rows (ĝ, ĥ), appended, and θ checked against those rows. Nothing else:
+    no validation, no time stamps, tags, widths or norms kept, no growth."""
+
+    def __init__(self, n: int, capacity: int):
+        self.G = np.empty((capacity, n))
+        self.h = np.empty(capacity)
+        self.m = 0
+
+    def step(self, A, b, width, theta) -> float:
+        norms = np.sqrt(np.einsum("ij,ij->i", A, A))
+        G, c, w = A / norms[:, None], b / norms, width / norms
+        start, stop = self.m, self.m + 2 * A.shape[0]
+        self.G[start:stop:2] = G
+        np.negative(G, out=self.G[start + 1:stop:2])
+        np.add(c, w, out=self.h[start:stop:2])
+        np.subtract(w, c, out=self.h[start + 1:stop:2])
+        self.m = stop
+        return float(np.max(self.G[start:stop] @ theta - self.h[start:stop]))
+
+    def check_all(self, theta) -> float:
+        """θ against every stored row (the floor of the all-row check)."""
+        return float(np.max(self.G[: self.m] @ theta - self.h[: self.m]))
+
+
+def slab_stream(rng: np.random.Generator, samples: int, n: int = 4, k: int = 2):
+    """Robot-arm-shaped samples (k slabs of n regressors each, float64 arrays as the loop passes
+    them) that a fixed θ satisfies, so that no sample starts a selection: what is timed is the
+    append and the check, not an event. Returns (θ, [(A, b, width), ...])."""
+    theta = rng.normal(size=n)
+    width = np.array([2.0, 4.0][:k] + [3.0] * max(0, k - 2))
+    stream = []
+    for _ in range(samples):
+        A = rng.normal(size=(k, n)) * 10.0
+        stream.append((A, A @ theta + rng.uniform(-0.5, 0.5, size=k) * width, width.copy()))
+    return theta, stream
+
+
+def per_sample_figures(samples: int = 20_000, seed: int = 2026, check_rows: int = 20_000) -> dict:
+    """Per-sample append + check (issue 15, item 1), timed call by call, interleaved, against
+    the floor: the supervisor's ``observe_slabs`` (the lean path), the set's
+    ``add_slabs_lean`` + ``worst_violation`` of the new rows, and the validating ``add_slabs``
+    + the same check. Also θ checked against ``check_rows`` stored rows, against the floor's
+    all-row check. Medians in seconds and their ratios to the floor."""
+    from .loop import Supervisor, SupervisorConfig
+
+    rng = np.random.default_rng(seed)
+    theta, stream = slab_stream(rng, samples)
+    n, per_sample = theta.shape[0], 2 * stream[0][0].shape[0]
+    half = 1e3 * np.ones(n)
+    capacity = samples * per_sample
+    floor = PerSampleFloor(n, capacity)
+    lean = HalfspaceSet.box(-half, half, capacity=capacity)
+    validating = HalfspaceSet.box(-half, half, capacity=capacity)
+    supervisor = Supervisor(HalfspaceSet.box(-half, half, capacity=capacity), theta,
+                            SupervisorConfig())
+    tags = np.arange(stream[0][0].shape[0])
+    times: dict[str, list[float]] = {"floor": [], "observe_slabs": [], "lean": [],
+                                     "validating": []}
+    clock = time.perf_counter
+    for i, (A, b, width) in enumerate(stream):
+        t = i * 1e-3
+        started = clock()
+        floor.step(A, b, width, theta)
+        times["floor"].append(clock() - started)
+        started = clock()
+        supervisor.observe_slabs(t, A, b, width, tag=tags)
+        times["observe_slabs"].append(clock() - started)
+        started = clock()
+        lean.worst_violation(theta, lean.add_slabs_lean(A, b, width, t, tag=tags).start)
+        times["lean"].append(clock() - started)
+        started = clock()
+        validating.worst_violation(theta, validating.add_slabs(A, b, width, t, tag=tags).start)
+        times["validating"].append(clock() - started)
+    if supervisor.events:
+        raise RuntimeError("the per-sample stream falsified θ: it would time an event")
+    medians = {name: float(np.median(values)) for name, values in times.items()}
+    # the all-row check, on the first check_rows rows of the lean set and of the floor
+    m = min(check_rows, lean.n_constraints)
+    probe = HalfspaceSet.box(-half, half, capacity=m)
+    rows = lean.rows()
+    probe._load_rows(type(rows)(*(getattr(rows, f)[:m] for f in ("G", "c", "w", "norm", "t",
+                                                                  "tag"))), 0, 1.0, None)
+    floor.m = m
+    check_floor, check_engine = [], []
+    for _ in range(200):
+        check_floor += sample_times(lambda: floor.check_all(theta), 1)
+        check_engine += sample_times(lambda: probe.worst_violation(theta), 1)
+    out = {"samples": samples, "rows_per_sample": per_sample,
+           **{f"{name}_s": value for name, value in medians.items()},
+           **{f"{name}_over_floor": medians[name] / medians["floor"]
+              for name in ("observe_slabs", "lean", "validating")},
+           **{f"{name}_p95_s": float(np.percentile(times[name], 95)) for name in times},
+           "check_rows": m, "check_all_floor_s": float(np.median(check_floor)),
+           "check_all_s": float(np.median(check_engine))}
+    out["check_all_over_floor"] = out["check_all_s"] / out["check_all_floor_s"]
+    return out
+
+
 class DppChebyshev:
     """The Chebyshev LP compiled once with cvxpy Parameters (DPP) for a fixed row count."""
 

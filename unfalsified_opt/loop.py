@@ -165,18 +165,25 @@ class Supervisor:
         return self._active
 
     def observe_slabs(self, t: float, A, b, width, tag=None) -> bool:
-        """Stream one sample's slabs |Aθ − b| ≤ width; returns True when it falsified."""
-        self._require("add_slabs")
+        """Stream one sample's slabs |Aθ − b| ≤ width; returns True when it falsified.
+
+        The per-sample path: the set's lean append (``add_slabs_lean``: the rows and refusals
+        of ``add_slabs`` with checks sized to the few new numbers) and the candidate checked
+        against the new rows only."""
+        self._require("add_slabs_lean")
         start = self._retighten(t)
-        self.set.add_slabs(A, b, width, t=t, tag=tag)
-        self._last_sample = (self.set.add_slabs, (A, b, width), tag)
+        add = self.set.add_slabs_lean
+        add(A, b, width, t, tag=tag)
+        self._last_sample = (add, (A, b, width), tag)
         return self._check(t, start)
 
     def observe_halfspaces(self, t: float, G, h, tag=None) -> bool:
-        self._require("add_halfspaces")
+        """Stream one sample's half-spaces Gθ ≤ h (``add_halfspaces_lean``, as above)."""
+        self._require("add_halfspaces_lean")
         start = self._retighten(t)
-        self.set.add_halfspaces(G, h, t=t, tag=tag)
-        self._last_sample = (self.set.add_halfspaces, (G, h), tag)
+        add = self.set.add_halfspaces_lean
+        add(G, h, t, tag=tag)
+        self._last_sample = (add, (G, h), tag)
         return self._check(t, start)
 
     def observe_quadratic(self, t: float, A, B, C, tag=None) -> bool:

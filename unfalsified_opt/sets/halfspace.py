@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 
 from .._validate import (
+    TAG_LIMIT,
     finite_matrix,
     finite_vector,
     integer_tags,
@@ -138,6 +139,58 @@ def _refuse_unstorable(finite: np.ndarray, what: str, fix: str) -> None:
         f"of two of max|coefficient|, its norm or a right-hand side divided by the norm is not a "
         f"finite float ({fix})"
     )
+
+
+_FLOAT = np.dtype(np.float64)
+
+
+def _lean_stamp(t) -> float | None:
+    """The time stamp of the lean appends: NaN for None, a finite float as it is; None (hand
+    the call to the validating path) for anything else."""
+    if t is None:
+        return float("nan")
+    if isinstance(t, float) and t - t == 0.0:  # finite: inf − inf and NaN − NaN are NaN
+        return t
+    return None
+
+
+def _lean_tags(tag, k: int):
+    """The tags of the lean appends as ``integer_tags`` would store them (−1 for None, an
+    integer, or an integer array of shape (k,), all below 2⁵³ in magnitude); None (hand the
+    call to the validating path) for anything else."""
+    if tag is None:
+        return -1
+    if type(tag) is int:
+        return tag if -TAG_LIMIT < tag < TAG_LIMIT else None
+    if (type(tag) is np.ndarray and tag.dtype.kind in "iu" and tag.shape == (k,)
+            and _all_between(tag, -TAG_LIMIT, TAG_LIMIT)):
+        return tag
+    return None
+
+
+_FEW = 32
+"""Up to this many values, the lean checks run in Python on ``tolist()``: a NumPy reduction
+costs about a microsecond whatever its size, which is most of a sample's budget."""
+
+
+def _all_between(values: np.ndarray, low, high) -> bool:
+    """low < every value < high (False for NaN)."""
+    if values.size <= _FEW:
+        return all(low < x < high for x in values.tolist())
+    return bool(low < values.min() and values.max() < high)
+
+
+def _all_at_least(values: np.ndarray, low: float) -> bool:
+    """Every value ≥ low (False for NaN)."""
+    if values.size <= _FEW:
+        return all(x >= low for x in values.tolist())
+    return bool(values.min() >= low)
+
+
+def _all_finite(values: np.ndarray) -> bool:
+    if values.size <= _FEW:
+        return all(x - x == 0.0 for x in values.tolist())  # inf − inf and NaN − NaN are NaN
+    return bool(np.isfinite(values).all())
 
 
 def _exact_row_excess(g, theta, c, w, level, tau: Fraction) -> bool:
@@ -291,33 +344,63 @@ class HalfspaceSet(BoxPrior):
         t_rows, tags = self._stamps(t, m), self._tags(tag, m)
         if prior and self._m > self._n_prior:
             raise InvalidInputError("prior rows must be added before any data row")
-        G_hat, c_hat, w_hat, norm, kappa = _normalise(G, h, np.zeros(m))
-        rhs = c_hat + self._level * w_hat
-        finite = np.isfinite(rhs) & np.isfinite(norm)
-        if not finite.all():
+        stored = self._write_halfspaces(G, h, t_rows, tags)
+        if stored is None:
+            start, stop = self._m, self._m + m
+            finite = np.isfinite(self._h[start:stop]) & np.isfinite(self._norm[start:stop])
             _refuse_unstorable(finite, "rows of G", "divide g and h of the row by a common "
                                                     "factor")
+        if prior:
+            self._n_prior = stored.stop
+        return stored
+
+    def add_halfspaces_lean(self, G, h, t=None, *, tag=None) -> slice:
+        """``add_halfspaces`` (data rows) for the per-sample loop: the same rows and refusals.
+
+        When G is a float64 array of shape (k, n), h a float64 array of shape (k,), t a finite
+        float or None and tag None, an integer or an integer array of shape (k,), the only
+        checks are that G and h are finite and that every stored norm and right-hand side is a
+        finite float; anything else is handed to ``add_halfspaces``, which
+        stores the rows or raises exactly its own ``InvalidInputError``, nothing being stored
+        before that. The normalisation is the same code, so the rows are identical bit for bit.
+        """
+        if not (type(G) is np.ndarray and G.dtype == _FLOAT and G.ndim == 2
+                and G.shape[1] == self._n and type(h) is np.ndarray and h.dtype == _FLOAT
+                and h.shape == G.shape[:1] and G.shape[0]):
+            return self.add_halfspaces(G, h, t, tag=tag)
+        stamp, label = _lean_stamp(t), _lean_tags(tag, G.shape[0])
+        if stamp is None or label is None or not (_all_finite(G.ravel()) and _all_finite(h)):
+            return self.add_halfspaces(G, h, t, tag=tag)
+        stored = self._write_halfspaces(G, h, stamp, label)
+        return self.add_halfspaces(G, h, t, tag=tag) if stored is None else stored
+
+    def _write_halfspaces(self, G, h, t_rows, tags) -> slice | None:
+        """Normalise and store finite rows Gθ ≤ h, or store nothing and return None when a
+        norm or a right-hand side is not a finite float."""
+        m = G.shape[0]
+        G_hat, c_hat, w_hat, norm, kappa = _normalise(G, h, np.zeros(m))
         self._reserve(m)
         start, stop = self._m, self._m + m
+        # Written past the live rows first: until self._m moves, a refused row changes nothing.
+        np.add(c_hat, self._level * w_hat, out=self._h[start:stop])
+        self._norm[start:stop] = norm
+        if not (_all_finite(self._h[start:stop]) and _all_finite(norm)):
+            return None
         self._G[start:stop] = G_hat
         self._c[start:stop] = c_hat
         self._w[start:stop] = w_hat
-        self._h[start:stop] = rhs
-        self._norm[start:stop] = norm
         self._kappa[start:stop] = kappa
         self._t[start:stop] = t_rows
         self._tag[start:stop] = tags
         self._m = stop
-        if prior:
-            self._n_prior = stop
         return slice(start, stop)
 
     def add_slabs(self, A, b, width, t=None, *, tag=None) -> slice:
         """Append slabs |Aθ − b| ≤ width as two rows each (relaxable by ``set_level``).
 
-        This is the per-sample hot path (the robot arm calls it every millisecond), so it
-        validates with a few vectorised checks and writes straight into the storage arrays. A
-        slab that cannot be stored normalised is refused by index; nothing is then stored.
+        Every argument is fully validated (lists, scalars broadcast to rows, NaN/inf, negative
+        widths, tags). A slab that cannot be stored normalised is refused by index; nothing is
+        then stored. The loop calls :meth:`add_slabs_lean`, which stores the same rows.
         """
         A = finite_matrix(A, "A", self._n)
         m = A.shape[0]
@@ -337,6 +420,50 @@ class HalfspaceSet(BoxPrior):
             G_hat, c_hat, w_hat, kappa = A / norm[:, None], b / norm, width / norm, 1.0
         else:
             G_hat, c_hat, w_hat, norm, kappa = _normalise(A, b, width)
+        stored = self._write_slabs(G_hat, c_hat, w_hat, norm, kappa, t_rows, tags, plain)
+        if stored is None:
+            start, stop = self._m, self._m + 2 * m
+            h_up, h_down = self._h[start:stop:2], self._h[start + 1:stop:2]
+            finite = np.isfinite(h_up) & np.isfinite(h_down) & np.isfinite(norm)
+            _refuse_unstorable(finite, "slabs (rows of A)", "divide a, b and width of the slab "
+                                                            "by a common factor")
+        return stored
+
+    def add_slabs_lean(self, A, b, width, t=None, *, tag=None) -> slice:
+        """``add_slabs`` for the per-sample loop: the same rows, the same refusals, less work.
+
+        When the arguments already have the loop's form (A a float64 array of shape (k, n); b
+        and width float64 arrays of shape (k,); t a finite float or None; tag None, an
+        integer or an integer array of shape (k,)), the checks are the few that the numbers
+        themselves need: the squared row norms lie strictly between 2⁻¹⁰⁰⁰ and inf (so no
+        entry of A is NaN or inf), min(width) ≥ 0, and every stored right-hand side is finite
+        (so b and width hold no NaN or inf). Anything else (another form, a check that fails)
+        is handed to ``add_slabs``, which stores the rows or raises exactly its own
+        ``InvalidInputError``; nothing is stored before that. The normalisation is the same
+        code as ``add_slabs``'s, so the stored rows are identical bit for bit.
+        """
+        if not (type(A) is np.ndarray and A.dtype == _FLOAT and A.ndim == 2
+                and A.shape[1] == self._n and type(b) is np.ndarray and b.dtype == _FLOAT
+                and type(width) is np.ndarray and width.dtype == _FLOAT
+                and b.shape == width.shape == A.shape[:1] and A.shape[0]):
+            return self.add_slabs(A, b, width, t, tag=tag)
+        stamp, label = _lean_stamp(t), _lean_tags(tag, A.shape[0])
+        if stamp is None or label is None:
+            return self.add_slabs(A, b, width, t, tag=tag)
+        squared = np.einsum("ij,ij->i", A, A)
+        if not (_all_between(squared, _SQUARED_NORM_LOW, np.inf) and _all_at_least(width, 0.0)):
+            return self.add_slabs(A, b, width, t, tag=tag)
+        norm = np.sqrt(squared)
+        stored = self._write_slabs(A / norm[:, None], b / norm, width / norm, norm, 1.0, stamp,
+                                   label, True)
+        return self.add_slabs(A, b, width, t, tag=tag) if stored is None else stored
+
+    def _write_slabs(self, G_hat, c_hat, w_hat, norm, kappa, t_rows, tags,
+                     norm_finite: bool) -> slice | None:
+        """Store normalised slabs as the rows (ĝ, ĉ) and (−ĝ, −ĉ), or store nothing and return
+        None when a right-hand side (or, unless ``norm_finite``, a norm) is not finite.
+        ``kappa``, ``t_rows`` and ``tags`` are per slab or one value for all."""
+        m = G_hat.shape[0]
         self._reserve(2 * m)
         start, stop = self._m, self._m + 2 * m
         up, down = slice(start, stop, 2), slice(start + 1, stop, 2)
@@ -344,18 +471,20 @@ class HalfspaceSet(BoxPrior):
         relaxed = self._level * w_hat
         np.add(c_hat, relaxed, out=self._h[up])
         np.subtract(relaxed, c_hat, out=self._h[down])
-        if not (np.isfinite(self._h[start:stop]).all() and (plain or np.isfinite(norm).all())):
-            finite = np.isfinite(self._h[up]) & np.isfinite(self._h[down]) & np.isfinite(norm)
-            _refuse_unstorable(finite, "slabs (rows of A)", "divide a, b and width of the slab "
-                                                            "by a common factor")
+        if not (_all_finite(self._h[start:stop]) and (norm_finite or _all_finite(norm))):
+            return None
         self._G[up] = G_hat
         np.negative(G_hat, out=self._G[down])
         self._c[up] = c_hat
         np.negative(c_hat, out=self._c[down])
+        # slice writes: for a sample's few rows NumPy's per-call cost is the whole cost
         for arr, value in ((self._w, w_hat), (self._norm, norm), (self._kappa, kappa),
                            (self._t, t_rows), (self._tag, tags)):
-            arr[up] = value
-            arr[down] = value
+            if isinstance(value, np.ndarray):
+                arr[up] = value
+                arr[down] = value
+            else:
+                arr[start:stop] = value
         self._m = stop
         return slice(start, stop)
 
@@ -412,15 +541,20 @@ class HalfspaceSet(BoxPrior):
         are no such rows. A row that evaluates to NaN counts as violated by +inf, so a NaN never
         passes the check.
         """
-        if isinstance(start, bool) or not isinstance(start, int | np.integer) or start < 0:
+        if type(start) is not int and (isinstance(start, bool)
+                                       or not isinstance(start, int | np.integer)):
+            raise InvalidInputError(f"start must be a non-negative integer row index, "
+                                    f"got {start!r}")
+        if start < 0:
             raise InvalidInputError(f"start must be a non-negative integer row index, "
                                     f"got {start!r}")
         m = self._m
         if start >= m:
             return -np.inf, -1
         theta = point(theta, self._n)
-        v = self._G[start:m] @ theta - self._h[start:m]
-        i = int(np.argmax(v))  # argmax stops at the first NaN
+        v = self._G[start:m] @ theta
+        v -= self._h[start:m]  # in place: the new rows' product is the only allocation
+        i = int(v.argmax())  # argmax stops at the first NaN
         worst = float(v[i])
         return (np.inf if worst != worst else worst), start + i
 
