@@ -342,3 +342,18 @@ def test_cli_sweep_interrupted_by_ctrl_c_resumes(tmp_path):
     assert summary["found_on_disk"] == len(done) and summary["computed_this_run"] == 8 - len(
         done)
     assert (table["status"] == "ok").all() and len(table) == 8
+
+
+def test_variants_are_an_outer_axis_and_kept_runs_hold_each_runs_outputs(tmp_path):
+    sweep = Sweep(toy_config(), out=tmp_path / "v", vary={"toy.delay": [0.0, 0.001]},
+                  variants={"small": ["toy.x=1.0"], "large": ["toy.x=3.0", "toy.noise=0.0"]},
+                  metrics=["toy.value"], runner=TOY, keep_runs=True)
+    table = sweep.run(workers=1)
+    assert list(table["variant"]) == ["small", "small", "large", "large"]
+    assert list(table["toy.value"]) == [1.0, 1.0, 9.0, 9.0]
+    kept = tmp_path / "v" / "runs" / table.loc[2, "task"]
+    assert json.loads((kept / "summary.json").read_text())["toy"]["value"] == 9.0
+    assert (kept / "events.csv").exists() and (kept / "trajectory.npz").exists()
+    assert (tmp_path / "v" / "figures" / "toy.value.png").exists()
+    with pytest.raises(UnknownOptionError, match="variant 'bad'"):
+        Sweep(toy_config(), out=tmp_path / "w", variants={"bad": ["toy.z=1"]}, runner=TOY)

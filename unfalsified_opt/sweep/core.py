@@ -26,13 +26,15 @@ from ..errors import InvalidInputError
 from ..scenarios import scenario as registered_scenario
 from ..scenarios.base import RunContext, Scenario, common_summary, simulate_checked
 from .records import FORMAT, MANIFEST, MISSING, RecordStore, cell, leaf_paths, resolve
-from .spec import Task, identity, make_tasks, parse_axis, parse_distribution
+from .spec import Task, identity, make_tasks, parse_axis, parse_distribution, parse_variants
 
 
 def run_task(scenario_id: str, config: dict, seed, solver, task_id: str,
-             runner: Scenario | None = None) -> dict:
+             runner: Scenario | None = None, keep_in: str | None = None) -> dict:
     """One task (runs in a worker): the scenario run, its summary, or the error it raised —
-    never an exception, so that a failing draw is a record and the sweep goes on."""
+    never an exception, so that a failing draw is a record and the sweep goes on.
+    ``keep_in``: a folder (seen by the worker) where the run's own outputs (summary.json,
+    trajectory.npz, events.csv; no figures) go, as ``keep_in/<task>/``."""
     started = time.perf_counter()
     record = {"task": task_id, "seed": seed, "worker": f"{platform.node()}:{os.getpid()}"}
     try:
@@ -42,6 +44,8 @@ def run_task(scenario_id: str, config: dict, seed, solver, task_id: str,
         result = simulate_checked(scenario_id, scenario, config, context)
         summary = common_summary(scenario_id, config, seed, solver, result,
                                  time.perf_counter() - started)
+        if keep_in is not None:
+            _keep(Path(keep_in) / task_id, summary, result)
         summary.pop("parameters")  # the task's configuration is the manifest's plus its values
         record.update(status="ok", error=None, summary=summary)
     except Exception as exc:
@@ -49,6 +53,23 @@ def run_task(scenario_id: str, config: dict, seed, solver, task_id: str,
                       traceback=traceback.format_exc(), summary=None)
     record["wall_time_s"] = time.perf_counter() - started
     return record
+
+
+def _keep(folder: Path, summary: dict, result) -> None:
+    """The run's outputs, written beside ``folder`` and renamed into place (complete or
+    absent; a re-run of the task replaces them)."""
+    import shutil
+
+    from ..outputs import write_events, write_summary, write_trajectory
+
+    staging = folder.with_name(f".{folder.name}.{os.getpid()}.tmp")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    write_trajectory(staging, result.trajectories)
+    write_events(staging, result.events)
+    write_summary(staging, summary)
+    shutil.rmtree(folder, ignore_errors=True)
+    os.replace(staging, folder)
 
 
 @dataclass
@@ -70,15 +91,20 @@ class Sweep:
 
     ``overrides``: ``section.key=value`` texts applied first (like ``--set``).
     ``distributions``: key → ``{"distribution": ..., ...}``, instead of the file's ``[sweep]``.
+    ``variants``: label → ``section.key=value`` texts, an outer axis of named configurations
+    (the rows of an ablation); its column in the table is ``variant``.
     ``runner``: a ``Scenario`` to run instead of the registered one of the configuration's
     ``scenario`` id (it must be importable by the workers: a module-level object of an
     installed module). ``retry_failed``: recompute tasks whose record is an error.
+    ``keep_runs``: also keep each run's own outputs (summary.json, trajectory.npz, events.csv)
+    in ``out/runs/<task>/``; the workers must see ``out`` (a LocalCluster does).
     """
 
     def __init__(self, scenario, *, out, vary: dict | None = None, draws: int = 0,
                  seed: int = 0, metrics=(), overrides=(), distributions: dict | None = None,
                  solver: str | None = None, runner: Scenario | None = None,
-                 retry_failed: bool = False):
+                 retry_failed: bool = False, variants: dict | None = None,
+                 keep_runs: bool = False):
         if isinstance(scenario, dict):
             loaded = copy.deepcopy(scenario)
         else:
@@ -114,21 +140,26 @@ class Sweep:
             raise InvalidInputError("a metric is named twice")
         self.out = Path(out)
         self.retry_failed = retry_failed
-        self.tasks = make_tasks(self.config, self.axes, self.distributions, draws, seed)
+        self.keep_runs = keep_runs
+        self.variants = {k: list(v) for k, v in (variants or {}).items()}
+        self.tasks = make_tasks(self.config, self.axes, self.distributions, draws, seed,
+                                parse_variants(self.variants, self.config))
         for task in self.tasks:
             try:
                 self._scenario.check_config(task.config)
             except InvalidInputError as exc:
                 raise InvalidInputError(f"{_task_name(task)}: {exc}") from exc
         self.identity = identity(self.scenario_id, self.config, self.axes,
-                                 self.distributions if draws else [], seed, solver)
+                                 self.distributions if draws else [], seed, solver,
+                                 self.variants)
 
     # ------------------------------------------------------------------ running
     def manifest(self) -> dict:
         from ..outputs import versions
 
         return {"format": FORMAT, "identity": self.identity, "scenario": self.scenario_id,
-                "config": self.config, "vary": {a.key: list(a.values) for a in self.axes},
+                "config": self.config, "variants": self.variants,
+                "vary": {a.key: list(a.values) for a in self.axes},
                 "distributions": {d.key: {"distribution": d.kind, **d.parameters}
                                   for d in self.distributions} if self.draws else {},
                 "seed": self.seed, "solver": self.solver, "versions": versions()}
@@ -205,17 +236,19 @@ class Sweep:
             return
 
         def finished(_key, record):
-            record.update(point=task_of[record["task"]].values, draw=task_of[record["task"]].draw,
-                          drawn=task_of[record["task"]].drawn, identity=self.identity)
+            task = task_of[record["task"]]
+            record.update(point=task.values, variant=task.variant, draw=task.draw,
+                          drawn=task.drawn, identity=self.identity)
             store.write(record)
             found[record["task"]] = record
             outcome.computed += 1
             outcome.failed += record["status"] != "ok"
 
         task_of = {t.task_id: t for t in tasks}
+        keep_in = str((self.out / "runs").resolve()) if self.keep_runs else None
         run: TaskRun = run_tasks(
             run_task, [(t.task_id, (self.scenario_id, t.config, t.seed, self.solver, t.task_id,
-                                    self.runner)) for t in tasks],
+                                    self.runner, keep_in)) for t in tasks],
             placement=placement, client=client, on_result=finished, progress=progress,
             description=f"sweep {self.scenario_id}")
         outcome.lost.extend(run.lost)
@@ -244,6 +277,8 @@ class Sweep:
         for t in self.tasks:
             record = found.get(t.task_id)
             row = {"task": t.task_id, "point": t.point, "draw": t.draw, "seed": t.seed}
+            if self.variants:
+                row["variant"] = t.variant
             row.update({a.key: cell(t.values[a.key]) for a in self.axes})
             row.update({d.key: cell(t.drawn[d.key]) for d in self.distributions if t.drawn})
             status = "missing" if record is None else record.get("status", "error")
@@ -269,7 +304,8 @@ def _check_path_syntax(path) -> str:
 
 
 def _task_name(task: Task) -> str:
-    where = ", ".join(f"{k}={v!r}" for k, v in task.values.items())
+    where = ", ".join(([f"variant {task.variant!r}"] if task.variant else [])
+                      + [f"{k}={v!r}" for k, v in task.values.items()])
     if task.draw is not None:
         drawn = ", ".join(f"{k}={v!r}" for k, v in task.drawn.items())
         where = ", ".join(p for p in (where, f"draw {task.draw} ({drawn})") if p)

@@ -30,20 +30,24 @@ def _name(metric: str) -> str:
 
 
 def write_figures(sweep, table, folder: Path) -> list[Path]:
+    """The figures of ``sweep``'s metrics; the variants count as the first (categorical) axis."""
+    from .spec import Axis
+
     folder.mkdir(parents=True, exist_ok=True)
     ok = table[table["status"] == "ok"]
+    axes = ([Axis("variant", tuple(sweep.variants))] if sweep.variants else []) + sweep.axes
     written = []
     for metric in sweep.metrics:
         y = _numbers(ok[metric].tolist())
         if y is None or not np.isfinite(y).any():
             continue
         path = folder / f"{_name(metric)}.png"
-        if len(sweep.axes) == 0:
+        if len(axes) == 0:
             written.append(_histogram(y, metric, sweep, path))
-        elif len(sweep.axes) == 1:
-            written.append(_against_axis(ok, y, metric, sweep.axes[0], path))
-        elif len(sweep.axes) == 2:
-            written.append(_heat_map(ok, y, metric, sweep.axes, path))
+        elif len(axes) == 1:
+            written.append(_against_axis(ok, y, metric, axes[0], path))
+        elif len(axes) == 2:
+            written.append(_heat_map(ok, y, metric, axes, path))
     return written
 
 
@@ -103,7 +107,8 @@ def _heat_map(ok, y, metric, axes, path):
     fig, ax = plt.subplots(figsize=(6.0, 4.2))
     image = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis")
     ax.set_xticks(range(len(first.values)), [f"{v:.3g}" if isinstance(v, float) else str(v)
-                                             for v in first.values], rotation=30, fontsize=7)
+                                             for v in first.values], rotation=30, fontsize=7,
+                  ha="right")
     ax.set_yticks(range(len(second.values)), [f"{v:.3g}" if isinstance(v, float) else str(v)
                                               for v in second.values], fontsize=7)
     ax.set_xlabel(first.key)

@@ -26,9 +26,10 @@ def write_outputs(sweep, table, outcome, *, plot: bool = True) -> None:
         "metrics": {m: statistics(table.loc[table["status"] == "ok", m].tolist())
                     for m in sweep.metrics},
     }
-    if sweep.axes:
+    if sweep.axes or sweep.variants:
         summary["by_point"] = [
-            {"point": int(p), "values": {a.key: group[a.key].iloc[0] for a in sweep.axes},
+            {"point": int(p), "variant": group["variant"].iloc[0] if sweep.variants else None,
+             "values": {a.key: group[a.key].iloc[0] for a in sweep.axes},
              "metrics": {m: statistics(group.loc[group["status"] == "ok", m].tolist())
                          for m in sweep.metrics}}
             for p, group in table.groupby("point", sort=True)]

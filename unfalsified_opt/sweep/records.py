@@ -5,6 +5,7 @@
     DIR/table.parquet, .csv   one row per task, rebuilt from the records at the end of each run
     DIR/summary.json          per-metric statistics over the finished tasks
     DIR/figures/*.png
+    DIR/runs/<task>/          each run's own outputs, when the sweep keeps them
 
 A record is written to a temporary file in the same folder, flushed to disk and renamed over its
 final name (``os.replace``), so a record is either absent or complete, whatever kills the
@@ -25,7 +26,7 @@ MISSING = object()
 MANIFEST = "sweep.json"
 RECORDS = "records"
 FORMAT = "unfalsified_opt sweep 1"
-OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "figures"}
+OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "figures", "runs"}
 """What a sweep folder may hold; another file means the folder is not (only) a sweep's."""
 
 
@@ -113,7 +114,9 @@ class RecordStore:
 
 
 def describe(manifest: dict) -> str:
-    axes = ", ".join(f"{k} over {len(v)} values" for k, v in manifest.get("vary", {}).items())
+    axes = ", ".join(([f"{len(manifest['variants'])} variants"] if manifest.get("variants")
+                      else []) + [f"{k} over {len(v)} values"
+                                  for k, v in manifest.get("vary", {}).items()])
     parts = [f"scenario {manifest.get('scenario')!r}", axes or "no axes",
              f"seed {manifest.get('seed')}"]
     if manifest.get("distributions"):
@@ -124,7 +127,7 @@ def describe(manifest: dict) -> str:
 def differences(found: dict, manifest: dict) -> str:
     """What makes two manifests different sweeps, named (configuration keys by name)."""
     out = []
-    for field in ("scenario", "seed", "solver", "vary", "distributions"):
+    for field in ("scenario", "seed", "solver", "variants", "vary", "distributions"):
         if json.dumps(jsonable(found.get(field)), sort_keys=True) != json.dumps(
                 jsonable(manifest.get(field)), sort_keys=True):
             out.append(field)

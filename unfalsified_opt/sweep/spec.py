@@ -33,7 +33,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ..config import check_known, coerce_value, config_keys, get_value, set_value
-from ..errors import InvalidInputError
+from ..errors import InvalidInputError, UnknownOptionError
 
 DISTRIBUTIONS = {
     "uniform": ("low", "high"),
@@ -79,8 +79,8 @@ class Distribution:
 
 @dataclass(frozen=True)
 class Task:
-    """One scenario run: the grid point (index and values), the draw (None without draws), the
-    sampled values, the run's seed and the configuration it runs."""
+    """One scenario run: the grid point (index, variant and axis values), the draw (None without
+    draws), the sampled values, the run's seed and the configuration it runs."""
 
     task_id: str
     point: int
@@ -89,6 +89,7 @@ class Task:
     drawn: dict
     seed: int | None
     config: dict
+    variant: str | None = None
 
 
 # ---------------------------------------------------------------------- parsing
@@ -231,18 +232,40 @@ def draw_seeds(seed: int, draw: int) -> tuple[np.random.SeedSequence, int]:
     return values, run_seed
 
 
+def parse_variants(variants: dict | None, config: dict) -> dict[str, dict]:
+    """Named variants of the configuration (label → ``section.key=value`` texts, as ``--set``
+    takes them): an axis whose values are whole sets of overrides (an ablation's rows). Each is
+    checked here; returns label → the configuration it makes."""
+    from ..config import apply_overrides
+
+    out = {}
+    for label, overrides in (variants or {}).items():
+        if not isinstance(label, str) or not label:
+            raise InvalidInputError(f"variant {label!r}: a label must be a non-empty text")
+        if isinstance(overrides, str) or not all(isinstance(o, str) for o in overrides):
+            raise InvalidInputError(f"variant {label!r}: expected a list of key=value texts")
+        try:
+            out[label] = apply_overrides(config, list(overrides))
+        except (InvalidInputError, UnknownOptionError) as exc:
+            raise type(exc)(f"variant {label!r}: {exc}") from exc
+    return out
+
+
 def make_tasks(config: dict, axes: list[Axis], distributions: list[Distribution],
-               draws: int, seed: int) -> list[Task]:
-    """Every task of the sweep, grid point by grid point, draws within a point."""
+               draws: int, seed: int, variants: dict[str, dict] | None = None) -> list[Task]:
+    """Every task of the sweep, grid point by grid point (variants outermost, then the axes in
+    order, the last fastest), draws within a point."""
     grid = list(itertools.product(*(a.values for a in axes))) if axes else [()]
+    bases = list((variants or {None: config}).items())
     tasks = []
-    for p, point in enumerate(grid):
+    for p, (variant, point) in enumerate(itertools.product(bases, grid)):
+        label, base = variant
         values = {a.key: v for a, v in zip(axes, point, strict=True)}
-        base = copy.deepcopy(config)
+        base = copy.deepcopy(base)
         for key, v in values.items():
             set_value(base, key, copy.deepcopy(v))
         if draws == 0:
-            tasks.append(Task(f"p{p:05d}", p, values, None, {}, seed, base))
+            tasks.append(Task(f"p{p:05d}", p, values, None, {}, seed, base, label))
             continue
         for k in range(draws):
             ss, run_seed = draw_seeds(seed, k)
@@ -252,15 +275,16 @@ def make_tasks(config: dict, axes: list[Axis], distributions: list[Distribution]
             for d in distributions:
                 drawn[d.key] = d.sample(rng, get_value(cfg, d.key))
                 set_value(cfg, d.key, drawn[d.key])
-            tasks.append(Task(f"p{p:05d}-d{k:06d}", p, values, k, drawn, run_seed, cfg))
+            tasks.append(Task(f"p{p:05d}-d{k:06d}", p, values, k, drawn, run_seed, cfg, label))
     return tasks
 
 
 def identity(scenario: str, config: dict, axes: list[Axis], distributions: list[Distribution],
-             seed: int, solver: str | None) -> str:
+             seed: int, solver: str | None, variants: dict | None = None) -> str:
     """A digest of everything that decides a task's result except the number of draws (a sweep
     re-run with more draws extends the same records)."""
     document = {"scenario": scenario, "config": config, "seed": seed, "solver": solver,
+                "variants": variants or {},
                 "axes": [[a.key, list(a.values)] for a in axes],
                 "distributions": [[d.key, d.kind, d.parameters] for d in distributions]}
     text = json.dumps(document, sort_keys=True, separators=(",", ":"))
