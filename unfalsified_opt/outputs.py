@@ -14,8 +14,8 @@ import numpy as np
 
 from .loop import EVENT_FIELDS, Event
 
-_PACKAGES = ("unfalsified_opt", "numpy", "scipy", "cvxpy", "clarabel", "highspy", "osqp",
-             "matplotlib")
+_PACKAGES = ("unfalsified_opt", "numpy", "scipy", "cvxpy", "clarabel", "highspy", "osqp", "daqp",
+             "matplotlib", "control", "dask", "distributed", "pandas", "pyarrow")
 
 
 def versions() -> dict:
