@@ -9,7 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from unfalsified_opt.bench import median_time, naive_cvxpy_chebyshev, numpy_floor
+from unfalsified_opt.bench import median_time, naive_cvxpy_chebyshev, numpy_floor, sample_times
 from unfalsified_opt.testing.streams import slab_set
 
 pytestmark = pytest.mark.benchmark
@@ -31,9 +31,14 @@ def test_certified_event_solve_against_the_numpy_floor_and_naive_cvxpy(n_rows):
     def engine():
         return S.chebyshev_center(previous=previous, working_set=hint)
 
-    floor = median_time(form_and_check, 50)
+    # floor and engine timed alternately, call by call, so that the shared machine's noise
+    # falls on both alike (issue 15); the medians are compared
+    floor_times, engine_times = [], []
+    for _ in range(200):
+        floor_times += sample_times(form_and_check, 1)
+        engine_times += sample_times(engine, 1)
+    floor, fast = float(np.median(floor_times)), float(np.median(engine_times))
     check_only = median_time(lambda: S.worst_violation(previous), 50)
-    fast = median_time(engine, 50)
     clarabel = median_time(lambda: S.chebyshev_center("clarabel", previous=previous,
                                                      working_set=hint), 20)
     naive = median_time(lambda: naive_cvxpy_chebyshev(raw_G, raw_h, S.lower, S.upper), 3)

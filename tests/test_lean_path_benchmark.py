@@ -1,6 +1,7 @@
 """Per-sample append + check (issue 15, item 1) against its NumPy floor, measured in one run.
 
-Not part of the default test run: `python -m pytest -m benchmark -s tests/test_lean_path_benchmark.py`.
+Not part of the default test run:
+`python -m pytest -m benchmark -s tests/test_lean_path_benchmark.py`.
 The floor (``bench.PerSampleFloor``) normalises one sample's slabs into preallocated arrays of
 ĝ and ĥ and checks θ against the new rows, nothing else; the supervisor's ``observe_slabs``
 also validates the sample, keeps widths, norms, time stamps and tags, and decides whether the

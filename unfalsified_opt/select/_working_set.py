@@ -29,7 +29,8 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from ..solution import Status
-from ..solvers import Backend, ConvexProblem, WarmStart, accepts_warm_start
+from ..solvers import Backend, ConvexProblem, RawResult, WarmStart, accepts_warm_start
+from ..solvers.fallback import FallbackChain
 
 INITIAL_SIZE = 32
 MAX_ADD = 16
@@ -88,11 +89,23 @@ def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) 
         chosen = np.arange(m)
     else:
         chosen = np.argpartition(slack, size)[:size]
-    if hint is not None:
+    if hint is not None and len(hint):
         hint = np.asarray(hint, dtype=np.int64)
         hint = hint[(hint >= 0) & (hint < m)]
-        chosen = np.union1d(chosen, hint)
-    return np.unique(chosen)
+        chosen = np.concatenate((chosen, hint))
+    return _sorted_unique(chosen)
+
+
+def _sorted_unique(values: np.ndarray) -> np.ndarray:
+    """``np.unique`` of an integer array (sort, then drop repeats): a few calls instead of
+    NumPy's general path, at every event."""
+    values = np.sort(values)
+    if values.size < 2:
+        return values
+    keep = np.empty(values.size, dtype=bool)
+    keep[0] = True
+    np.not_equal(values[1:], values[:-1], out=keep[1:])
+    return values[keep]
 
 
 def solve(
@@ -127,44 +140,53 @@ def solve(
     warm_capable = accepts_warm_start(backend)
     warm = None
     n_fixed = fixed_A.shape[0]
+    clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
     for _ in range(max_rounds):
-        clipped = fixed_b > trust
-        fixed_used = np.minimum(fixed_b, trust)
-        A = np.vstack([fixed_A, rows_A(ws)]) if ws.size else fixed_A
-        b_rows = rows_b(ws) if ws.size else np.zeros(0)
-        b_true = np.concatenate([fixed_b, b_rows])
+        if ws.size:
+            A = np.concatenate((fixed_A, rows_A(ws)))
+            b_rows = rows_b(ws)
+        else:
+            A, b_rows = fixed_A, _NO_ROWS
+        b_true = np.concatenate((fixed_b, b_rows))
         if tighten:
             b_rows = b_rows - rhs_scale * np.array([tighten.get(int(i), 0.0) for i in ws])
-        b = np.concatenate([fixed_used, b_rows])
+        b = np.concatenate((fixed_used, b_rows))
         problem = ConvexProblem(q=q, A=A, b=b, P=P)
-        raw = backend.solve(problem, warm=warm) if warm is not None else backend.solve(problem)
+        raw, answered = _solve_once(backend, problem, warm)
         out.n_solves += 1
-        out.backends.append(raw.backend or backend.name)
+        out.backends.append(answered)
         out.setup_time += raw.setup_time
         out.solve_time += raw.solve_time
         out.iterations += raw.iterations
-        out.status = raw.status
+        status = out.status = raw.status
         out.working_set = ws
         if raw.duals is not None:
             out.A, out.b, out.duals, out.duals_rows = A, b_true, raw.duals, ws  # b_true: real rows
-        if tighten and not raw.status.has_solution:
+        has_solution = status.has_solution
+        if tighten and not has_solution:
             out.status = Status.OPTIMAL_INACCURATE  # the refinement, not the problem, failed:
             return out  # keep the last checked point (the callers certify it themselves)
-        if raw.status == Status.INFEASIBLE and np.any(clipped):
+        if status == Status.INFEASIBLE and any_clipped:
             trust *= 100.0  # the trust region, not the problem, may exclude every point
+            clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
             continue
-        if not raw.status.has_solution:
+        if not has_solution:
             out.x = None
             return out
         x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
-        if np.any(clipped) and np.any(fixed_used[clipped] - fixed_A[clipped] @ x
-                                      <= 1e-6 * trust):
+        if any_clipped and np.any(fixed_used[clipped] - fixed_A[clipped] @ x <= 1e-6 * trust):
             trust *= 100.0
+            clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
             if warm_capable:
                 warm = _warm_start(raw, n_fixed, ws, ws)
             continue
         out.x, out.objective = x, raw.objective
         v = violation(x)
+        # one reduction decides the usual last round; NaN (max is NaN) takes the long way,
+        # which counts only rows that compare > tol, as it always did
+        if v.size == 0 or v.max() <= tol:
+            out.converged = True
+            return out
         violated = np.flatnonzero(v > tol)
         if violated.size == 0:
             out.converged = True
@@ -186,6 +208,35 @@ def solve(
         ws = grown
     out.status = Status.ITERATION_LIMIT
     return out
+
+
+def _solve_once(backend: Backend, problem: ConvexProblem, warm) -> tuple[RawResult, str]:
+    """``backend.solve`` and the name of the backend that answered.
+
+    For a fallback chain without a warm start, its first capable member is asked directly and
+    its optimal answer kept: what the chain itself returns in that case (it stops at the first
+    optimal answer), without the chain's per-call copy of the result. Any other answer is
+    left to the chain, which asks that member again and then the others."""
+    if warm is None and type(backend) is FallbackChain:
+        kind = problem.kind
+        first = next((b for b in backend.backends if kind in b.capabilities), None)
+        if first is not None:
+            raw = first.solve(problem)
+            if raw.status == Status.OPTIMAL:
+                return raw, first.name
+    raw = backend.solve(problem, warm=warm) if warm is not None else backend.solve(problem)
+    return raw, raw.backend or backend.name
+
+
+_NO_ROWS = np.zeros(0)
+_NO_ROWS.flags.writeable = False
+
+
+def _clip(fixed_b: np.ndarray, trust: float):
+    """The fixed rows beyond the trust region, the right-hand sides clipped to it, and whether
+    any row is clipped (recomputed only when the trust region changes)."""
+    clipped = fixed_b > trust
+    return clipped, np.minimum(fixed_b, trust), bool(clipped.any())
 
 
 def _warm_start(raw, n_fixed: int, old_ws: np.ndarray, new_ws: np.ndarray) -> WarmStart | None:

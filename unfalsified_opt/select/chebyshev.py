@@ -19,6 +19,7 @@ HiGHS), and if none gives a certified point or a proof the answer is ``undecided
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass
 
@@ -99,61 +100,100 @@ class _Attempt:
     claimed_empty: bool = False
 
 
+class _Evaluations:
+    """The all-row products of one attempt, kept so that the point a stage returns is
+    certified with the slack its last check computed (``S._certified``) instead of a second
+    pass over every row. Only arrays that nothing else writes to are kept."""
+
+    def __init__(self, S, rows, centre, sigma):
+        self.S, self.rows, self.centre, self.sigma = S, rows, centre, sigma
+        self.directional = bool(rows.kappa.size == 0 or rows.kappa.min() > 0)
+        self.last: dict[int, tuple] = {}  # stage -> (x, θ, slack or Gθ − ĥ)
+
+    def stage1(self, x):
+        """kappa·δ − (ĥ − Ĝθ), θ = c + σx[:n], δ = σx[n]: Ĝθ − ĥ + κδ, the same floats."""
+        rows, n = self.rows, self.centre.shape[0]
+        theta = self.centre + self.sigma * x[:n]
+        excess = rows.G @ theta
+        excess -= rows.h
+        self.last[1] = (x, theta, excess)
+        delta = self.sigma * x[n]
+        return excess + (delta if self.directional else rows.kappa * delta)
+
+    def stage2(self, u, delta2):
+        """kappa·δ₂ − (ĥ − Ĝθ), θ = c + σu."""
+        rows = self.rows
+        theta = self.centre + self.sigma * u
+        slack = rows.h - rows.G @ theta
+        self.last[2] = (u, theta, slack)
+        return (delta2 if self.directional else rows.kappa * delta2) - slack
+
+    def point(self, stage: int, x):
+        """(θ, slack at θ) for the stage's answer x: the kept slack when x is the point its
+        last check evaluated (the working-set loop returns only such points), else None."""
+        kept = self.last.get(stage)
+        if kept is None or kept[0] is not x:
+            n = self.centre.shape[0]
+            return self.centre + self.sigma * x[:n], None
+        _, theta, values = kept
+        return theta, (-values if stage == 1 else values)  # ĥ − Ĝθ = −(Ĝθ − ĥ) exactly
+
+    def certificate(self, theta, slack, tol):
+        if slack is None:
+            return self.S.certify(theta, tol)
+        return self.S._certified(theta, slack, tol)
+
+
 def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, tol) -> _Attempt:
     rows = S._arrays()
     n, m = S.n, rows.G.shape[0]
-    lower, upper = S.lower, S.upper
+    lower, upper = S._lower, S._upper  # read only
     tol_abs = tol * S.length_scale
     centre = 0.5 * (lower + upper) if previous is None else previous
     slack_c = rows.h - rows.G @ centre
     start_ws = np.arange(m) if strategy == "full" else ws.initial_working_set(slack_c, hint)
     sigma = scale_of(slack_c[start_ws], upper - lower)
     box_A, box_b = box_rows(centre, lower, upper, sigma)
-
-    def stage1_violation(x):
-        return rows.kappa * (sigma * x[n]) - (rows.h - rows.G @ (centre + sigma * x[:n]))
+    evaluations = _Evaluations(S, rows, centre, sigma)
 
     q1 = np.zeros(n + 1)
     q1[n] = -1.0
     out1 = ws.solve(
         lp_backend(backend), q=q1, P=None,
-        fixed_A=np.hstack([box_A, np.ones((2 * n, 1))]), fixed_b=box_b,
-        rows_A=lambda idx: np.hstack([rows.G[idx], rows.kappa[idx, None]]),
+        fixed_A=_depth_box_matrix(n), fixed_b=box_b,
+        rows_A=lambda idx: np.concatenate((rows.G[idx], rows.kappa[idx, None]), axis=1),
         rows_b=lambda idx: slack_c[idx] / sigma,
-        violation=stage1_violation, working_set=start_ws, tol=tol_abs, rhs_scale=1.0 / sigma,
+        violation=evaluations.stage1, working_set=start_ws, tol=tol_abs, rhs_scale=1.0 / sigma,
     )
     outcomes = [out1]
-    points = []  # (θ, status, working set), most preferred first
-    theta1 = None if out1.x is None else centre + sigma * out1.x[:n]
+    points = []  # (θ, slack or None, status, working set), most preferred first
+    theta1, slack1 = (None, None) if out1.x is None else evaluations.point(1, out1.x)
     delta_star = float("nan") if out1.x is None else float(sigma * out1.x[n])
     if theta1 is not None and tie_break and delta_star > tol_abs:
         qp = qp_backend(backend)
         delta2 = depth_fraction * delta_star
         box2_A, box2_b = box_rows(centre, lower + delta2, upper - delta2, sigma)
-
-        def stage2_violation(u):
-            return rows.kappa * delta2 - (rows.h - rows.G @ (centre + sigma * u))
-
         out2 = ws.solve(
             qp, q=np.zeros(n), P=np.eye(n), fixed_A=box2_A, fixed_b=box2_b,
             rows_A=lambda idx: rows.G[idx],
             rows_b=lambda idx: (slack_c[idx] - rows.kappa[idx] * delta2) / sigma,
-            violation=stage2_violation, working_set=out1.working_set, tol=tol_abs,
-            rhs_scale=1.0 / sigma,
+            violation=lambda u: evaluations.stage2(u, delta2), working_set=out1.working_set,
+            tol=tol_abs, rhs_scale=1.0 / sigma,
         )
         outcomes.append(out2)
         if out2.x is not None and out2.status.has_solution:
             worse = out2.status != Status.OPTIMAL or out1.status != Status.OPTIMAL
-            points.append((centre + sigma * out2.x,
+            points.append((*evaluations.point(2, out2.x),
                            Status.OPTIMAL_INACCURATE if worse else Status.OPTIMAL,
                            out2.working_set))
     if theta1 is not None:
-        points.append((theta1, Status.OPTIMAL if out1.status == Status.OPTIMAL
+        points.append((theta1, slack1, Status.OPTIMAL if out1.status == Status.OPTIMAL
                        else Status.OPTIMAL_INACCURATE, out1.working_set))
     first = None
-    for theta, status, final_ws in points:
-        certificate = S.certify(theta, tol)
-        radius = radius_at(theta, certificate.slack, rows.kappa, lower, upper)
+    for theta, slack, status, final_ws in points:
+        certificate = evaluations.certificate(theta, slack, tol)
+        radius = radius_at(theta, certificate.slack, rows.kappa, lower, upper,
+                           directional=evaluations.directional)
         attempt = _Attempt(outcomes, status, final_ws, theta, None, radius,
                            certificate.max_violation)
         if certificate.certified:
@@ -171,12 +211,24 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
     return _Attempt(outcomes, out1.status, out1.working_set, claimed_empty=claimed)
 
 
-def radius_at(theta, slack, kappa, lower, upper) -> float:
+@functools.lru_cache(maxsize=32)
+def _depth_box_matrix(n: int) -> np.ndarray:
+    """[I, 1; −I, 1]: the box rows of stage 1 (θ ± δ inside the box), built once per n."""
+    A = np.concatenate((np.vstack([np.eye(n), -np.eye(n)]), np.ones((2 * n, 1))), axis=1)
+    A.flags.writeable = False
+    return A
+
+
+def radius_at(theta, slack, kappa, lower, upper, *, directional: bool = False) -> float:
     """The signed radius at θ: the least distance to a box side or a directional row's boundary
-    (np.min propagates NaN, where Python's min would skip it)."""
+    (np.min propagates NaN, where Python's min would skip it). ``directional`` says that every
+    row is (κ > 0), which spares the mask."""
     box = float(np.min(np.minimum(theta - lower, upper - theta)))
-    directional = float(np.min(slack, where=kappa > 0, initial=np.inf))
-    return box if box != box or box < directional else directional
+    if directional:
+        rows = float(np.min(slack, initial=np.inf))
+    else:
+        rows = float(np.min(slack, where=kappa > 0, initial=np.inf))
+    return box if box != box or box < rows else rows
 
 
 def _finish(S, attempt: _Attempt, outcomes, started) -> Solution:

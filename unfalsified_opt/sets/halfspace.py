@@ -252,6 +252,7 @@ class HalfspaceSet(BoxPrior):
         self._m = 0
         self._n_prior = 0
         self._level = 1.0
+        self._rounding_rows = 0  # rows 0.._rounding_rows−1 of _rounding are current
         self._pruned_level: float | None = None
         self._allocate(max(int(capacity), 16))
 
@@ -271,7 +272,9 @@ class HalfspaceSet(BoxPrior):
         return cls(lower_arr.copy(), upper_arr.copy(), capacity=capacity)
 
     def _allocate(self, capacity: int) -> None:
-        self._G = np.empty((capacity, self._n))
+        # column-major: the all-row products Ĝθ at every event read each column contiguously
+        # (about 3× faster than row-major for n = 4); a sample writes its few rows either way
+        self._G = np.empty((capacity, self._n), order="F")
         self._c = np.empty(capacity)
         self._w = np.empty(capacity)
         self._h = np.empty(capacity)
@@ -279,6 +282,10 @@ class HalfspaceSet(BoxPrior):
         self._kappa = np.empty(capacity)
         self._t = np.empty(capacity)
         self._tag = np.empty(capacity, dtype=np.int64)
+        # 4(n+2)·eps·(|ĉ| + level·ŵ) per row: the θ-free part of the rounding bound, cached for
+        # ``certify`` (filled lazily for the rows added since; forgotten whenever rows move or
+        # the level changes)
+        self._rounding = np.empty(capacity)
 
     def _reserve(self, extra: int) -> None:
         need = self._m + extra
@@ -287,11 +294,12 @@ class HalfspaceSet(BoxPrior):
             return
         while capacity < need:
             capacity *= 2
-        old = (self._G, self._c, self._w, self._h, self._norm, self._kappa, self._t, self._tag)
+        old = (self._G, self._c, self._w, self._h, self._norm, self._kappa, self._t, self._tag,
+               self._rounding)
         self._allocate(capacity)
         m = self._m
         for new, prev in zip((self._G, self._c, self._w, self._h, self._norm, self._kappa,
-                              self._t, self._tag), old, strict=True):
+                              self._t, self._tag, self._rounding), old, strict=True):
             new[:m] = prev[:m]
 
     # ------------------------------------------------------------------ properties
@@ -329,6 +337,7 @@ class HalfspaceSet(BoxPrior):
             )
         self._level = level
         self._h[:m] = h
+        self._rounding_rows = 0
 
     # ------------------------------------------------------------------ streaming updates
     def add_halfspaces(self, G, h, t=None, *, tag=None, prior: bool = False) -> slice:
@@ -381,6 +390,7 @@ class HalfspaceSet(BoxPrior):
         G_hat, c_hat, w_hat, norm, kappa = _normalise(G, h, np.zeros(m))
         self._reserve(m)
         start, stop = self._m, self._m + m
+        self._rounding_rows = min(self._rounding_rows, start)
         # Written past the live rows first: until self._m moves, a refused row changes nothing.
         np.add(c_hat, self._level * w_hat, out=self._h[start:stop])
         self._norm[start:stop] = norm
@@ -466,6 +476,8 @@ class HalfspaceSet(BoxPrior):
         m = G_hat.shape[0]
         self._reserve(2 * m)
         start, stop = self._m, self._m + 2 * m
+        if self._rounding_rows > start:
+            self._rounding_rows = start
         up, down = slice(start, stop, 2), slice(start + 1, stop, 2)
         # Written past the live rows first: until self._m moves, a refused slab changes nothing.
         relaxed = self._level * w_hat
@@ -520,6 +532,7 @@ class HalfspaceSet(BoxPrior):
             arr[:kept] = arr[:m][keep]
         self._n_prior = int(np.count_nonzero(keep[: self._n_prior]))
         self._m = kept
+        self._rounding_rows = 0
 
     # ------------------------------------------------------------------ exact queries
     def _arrays(self) -> _LiveRows:
@@ -581,6 +594,18 @@ class HalfspaceSet(BoxPrior):
         theta_size = float(np.sqrt(self._n) * np.max(np.abs(point(theta, self._n))))
         return self._rounding_factor * (theta_size + self._rhs_size()) + _TINY
 
+    def _rounding_up_to(self, m: int) -> np.ndarray:
+        """4(n+2)·eps·(|ĉᵢ| + level·ŵᵢ) for rows 0..m−1, the same floats as
+        ``_rhs_size() * _rounding_factor``; rows cached by an earlier call are not recomputed."""
+        done = self._rounding_rows
+        if done < m:
+            size = np.abs(self._c[done:m], out=self._rounding[done:m])
+            if self._level:
+                size += self._level * self._w[done:m]
+            size *= self._rounding_factor
+            self._rounding_rows = m
+        return self._rounding[:m]
+
     def _rhs_size(self) -> np.ndarray:
         """|ĉᵢ| + level·ŵᵢ of every stored row (ŵ ≥ 0 is checked on every way in)."""
         m = self._m
@@ -604,12 +629,16 @@ class HalfspaceSet(BoxPrior):
         if theta.shape != (self._n,):
             raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
         m = self._m
-        slack = self._h[:m] - self._G[:m] @ theta
+        return self._certified(theta, self._h[:m] - self._G[:m] @ theta, tol)
+
+    def _certified(self, theta: np.ndarray, slack: np.ndarray, tol: float) -> Certificate:
+        """``certify`` of a float64 θ of length n, given ``slack`` = ĥ − Ĝθ evaluated from the
+        live rows at this very θ (the selection rules keep it from their last all-row check,
+        so the check is not repeated)."""
+        m = self._m
         theta_size = float(np.sqrt(self._n) * np.max(np.abs(theta)))
         if m:
-            bound = self._rhs_size()
-            bound *= self._rounding_factor
-            bound -= slack
+            bound = self._rounding_up_to(m) - slack
             row_bound = float(bound.max()) + self._rounding_factor * theta_size + _TINY
         else:
             row_bound = 0.0
