@@ -69,13 +69,14 @@ class Sweep:
     spacecraft_duration: float = 700.0
     spacecraft_max_events: int = 12
     spacecraft_repeats: int = 2
+    per_sample_samples: int = 20_000
 
 
 DEFAULT_SWEEP = Sweep()
 QUICK_SWEEP = Sweep(dims=(2, 4), rows=(100, 1_000), problems=3, dpp_max_rows=1_000,
                     arm_duration=0.3, arm_bandwidths=(math.inf,), arm_max_events=3,
                     headline_repeats=6, spacecraft_duration=150.0, spacecraft_max_events=2,
-                    spacecraft_repeats=1)
+                    spacecraft_repeats=1, per_sample_samples=5_000)
 
 """θ̂(0) of the captured spacecraft run: an undamped high-gain PD that the data falsify within
 seconds. With the scenario's own nominal controller the data falsify nothing (docs/spacecraft.md),
@@ -122,8 +123,9 @@ class PerSampleFloor:
     normalised into 2k rows (ĝ, ĥ), appended, and θ checked against those rows. Nothing else:
     no validation, no time stamps, tags, widths or norms kept, no growth."""
 
-    def __init__(self, n: int, capacity: int):
-        self.G = np.empty((capacity, n))
+    def __init__(self, n: int, capacity: int, order: str = "F"):
+        # column-major like the engine's storage: the all-row check reads columns contiguously
+        self.G = np.empty((capacity, n), order=order)
         self.h = np.empty(capacity)
         self.m = 0
 
@@ -649,11 +651,14 @@ def run_bench(out: Path, *, quick: bool = False, seed: int = 2026, progress: boo
     finally:
         meter.close()
     heads = headline(headline_problems, sweep.headline_repeats)
+    per_sample = per_sample_figures(sweep.per_sample_samples, seed,
+                                    check_rows=min(20_000, 4 * sweep.per_sample_samples))
     result = {"machine": machine_info(), "seed": seed, "quick": quick,
               "conformance": conformance_results(),
               "sweep": {k: list(v) if isinstance(v, tuple) else v
                         for k, v in sweep.__dict__.items()},
-              "wall_time_s": time.perf_counter() - started, "headline": heads, "cells": cells,
+              "wall_time_s": time.perf_counter() - started, "headline": heads,
+              "per_sample": per_sample, "cells": cells,
               "quadratic": quadratic}
     _write(out, result)
     return result
@@ -698,6 +703,28 @@ def _ms(seconds: float) -> str:
     return "–" if not math.isfinite(seconds) else f"{seconds * 1e3:.3g}"
 
 
+def _per_sample_lines(r: dict | None) -> list[str]:
+    if not r:
+        return []
+    us = 1e6
+    return [
+        "", "## Per-sample append + check against the NumPy floor (one run, interleaved)", "",
+        f"{r['samples']} samples of {r['rows_per_sample']} slab rows (n = 4); the floor "
+        "normalises the rows into preallocated ĝ, ĥ arrays and checks θ against them.", "",
+        "| | median (µs) | p95 (µs) | ÷ floor |", "|---|---|---|---|",
+        f"| NumPy floor | {r['floor_s'] * us:.1f} | {r['floor_p95_s'] * us:.1f} | 1 |",
+        f"| Supervisor.observe_slabs (lean path) | {r['observe_slabs_s'] * us:.1f} | "
+        f"{r['observe_slabs_p95_s'] * us:.1f} | {r['observe_slabs_over_floor']:.2f}× |",
+        f"| add_slabs_lean + worst_violation | {r['lean_s'] * us:.1f} | "
+        f"{r['lean_p95_s'] * us:.1f} | {r['lean_over_floor']:.2f}× |",
+        f"| add_slabs (validating) + worst_violation | {r['validating_s'] * us:.1f} | "
+        f"{r['validating_p95_s'] * us:.1f} | {r['validating_over_floor']:.2f}× |",
+        "", f"θ checked against all {r['check_rows']} stored rows (`worst_violation`): "
+        f"{r['check_all_s'] * us:.1f} µs; floor {r['check_all_floor_s'] * us:.1f} µs "
+        f"({r['check_all_over_floor']:.2f}×).",
+    ]
+
+
 def render_report(result: dict) -> str:
     m = result["machine"]
     lines = [
@@ -714,6 +741,7 @@ def render_report(result: dict) -> str:
         lines.append(f"| {h['rows']} | {_ms(h['floor_s'])} | {_ms(h['engine_default_s'])} | "
                      f"{_ms(h['naive_cvxpy_s'])} | {h['naive_over_engine']:.0f}× | "
                      f"{h['engine_over_floor']:.2f}× |")
+    lines += _per_sample_lines(result.get("per_sample"))
     lines += ["", "## Conformance kit (`unfalsified_opt.testing.conformance`)", ""]
     backends = sorted({r["backend"] for r in result["conformance"]})
     for backend in backends:
