@@ -1,36 +1,52 @@
 """Ablation and sensitivity of the robot-arm remedies for actuator lag → docs/robot-arm-ablation.md.
 
-    python scripts/robot_arm_ablation.py             # the committed page, ≈ 3 min idle, 7 loaded
-    python scripts/robot_arm_ablation.py --spread 0  # nominal tables only, ≈ 30 s
-    python scripts/robot_arm_ablation.py --perturbation 1e-15 --out /tmp/ablation.md
+    python scripts/robot_arm_ablation.py             # the committed page, on every core
+    python scripts/robot_arm_ablation.py --spread 0  # nominal tables only
+    python scripts/robot_arm_ablation.py --workers 1 --perturbation 1e-15 --out /tmp/ablation.md
 
-Every row is a full 5 s run of the unfalsified controller for the three actuator cases; the
-Slotine–Li row is the baseline. Nothing here is tuned after the fact: the tables are what the
-listed configurations measure.
+Every row is a variant (a list of ``section.key=value`` overrides) of a sweep of the robot-arm
+scenario (``unfalsified_opt.sweep``): one task per row, a full 5 s ``unfalsified-opt run
+robot-arm`` of the unfalsified controller for the three actuator cases (of Slotine–Li for the
+baseline row). Nothing here is tuned after the fact: the tables are what the listed
+configurations measure.
 
-With ``--spread N`` (default 5) every cell is run N more times from an initial state
-q(0)·(1 + ε·z), z ~ N(0, I) drawn from ``numpy.random.default_rng(seed)`` (the same N draws for
-every cell), and a second pair of tables gives the nominal value with the range over the
-perturbed runs and how many of them took a different sequence of events. The lag cases switch
-between qualitatively different event histories under perturbations far below any physical
-tolerance, so a single run is not a reproducible number there; the spread is.
+The nominal tables are one sweep without draws. With ``--spread N`` (default 5) a second sweep
+runs every row N more times, draw k from q(0)·(1 + ε·z), z ~ N(0, I) from
+``SeedSequence(seed, spawn_key=(k, 0))`` (the sweep's ``relative_normal`` on ``plant.q0``, the
+same draws for every row), and a second pair of tables gives the nominal value with the range
+over the perturbed runs and how many of them took a different sequence of events (read from
+each kept run's events.csv). The lag cases switch between qualitatively different event
+histories under perturbations far below any physical tolerance, so a single run is not a
+reproducible number there; the spread is.
+
+Both sweeps keep their records under ``--sweep-dir`` (default runs/robot-arm-ablation/), each in
+a folder named by a digest of the sweep and of the sources of the installed package (and the
+versions of its dependencies): a re-run resumes what an interrupted one left, a larger
+``--spread`` computes only the new draws, and code that changed starts a new folder instead of
+reusing runs of other code (the sweep's own identity does not cover the code).
 """
 
 from __future__ import annotations
 
 import argparse
-import copy
+import csv
+import hashlib
 import itertools
+import json
 import math
 import subprocess
+import sys
 import time
 from pathlib import Path
 
-import numpy as np
+import pandas as pd
 
 import unfalsified_opt
-from unfalsified_opt.config import apply_overrides, load_config
-from unfalsified_opt.scenarios.robot_arm import ArmCase, case_metrics, simulate_case
+from unfalsified_opt.cluster import default_workers
+from unfalsified_opt.config import load_config
+from unfalsified_opt.errors import InvalidInputError
+from unfalsified_opt.outputs import versions
+from unfalsified_opt.sweep import Sweep
 
 LITERAL = ["unfalsified.prior=none", "unfalsified.selection=chebyshev",
            "unfalsified.empty_policy=relax", "unfalsified.relax_margin=0.1"]
@@ -52,11 +68,11 @@ MARGINS = [(f"{selection}, {margin}",
             [f"unfalsified.selection={selection}", f"unfalsified.relax_margin={margin}"])
            for selection, margin in itertools.product(("chebyshev", "deep_projection"),
                                                       (0.25, 0.5, 1.0, 2.0, 4.0))]
-BANDWIDTHS = (math.inf, 20.0, 5.0)
-COLUMNS = ("ideal", "20 Hz", "5 Hz")
+BASELINE = ("Slotine–Li baseline", ['run.controllers=["slotine_li"]'])
+UNFALSIFIED = 'run.controllers=["unfalsified"]'
 SPREAD = 5
 PERTURBATION = 1e-6
-HEAD = "| {} | ideal | 20 Hz | 5 Hz |\n|---|---|---|---|"
+SWEEP_DIR = Path("runs/robot-arm-ablation")
 
 EXPLANATION = """\
 ## Reproducibility
@@ -73,8 +89,9 @@ changes every later set, level and θ̂. Measured on the "+ inertia prior" 5 Hz 
   2e-6–3e-5 at 5 s, and the table's digits do not move. With 1e-9 two of five runs shift one
   event by 1 ms near 4.57 s and one takes another event history from 3.50 s (an emptying becomes
   a data reset); the RMS error moves by up to 2.3 % and the RMS torque by up to 15 %. With 1e-6
-  (the spread below) all five runs take another event history, from 2.52 s (three runs) or
-  3.50 s (two), and the RMS error of q1 ranges over 0.37–0.63 rad against 0.42 nominal.
+  (the ε of the spread below, with the drift script's own draws) all five runs take another
+  event history, from 2.52 s (three runs) or 3.50 s (two), and the RMS error of q1 ranges over
+  0.37–0.63 rad against 0.42 nominal.
 - A different but equally valid answer of the event solve has the same effect: the Clarabel-only
   chain (`--solver clarabel`) gives 0.474, 0.439 rad; 3143, 3002 N·m for that cell, the default
   DAQP→Clarabel chain 0.419, 0.373 rad; 1803, 1015 N·m. So does a code change that moves the
@@ -126,10 +143,71 @@ def _code_version() -> str:
     return f"commit {commit}" + (" with uncommitted changes" if dirty else "")
 
 
-def _metrics(config: dict, bandwidth: float, controller: str, solver: str | None):
-    result = simulate_case(config, ArmCase(controller, bandwidth), solver=solver)
-    events = tuple((e.kind, round(e.t * 1e6)) for e in result.events)
-    return case_metrics(result, config), events
+def _sources_digest() -> str:
+    """A digest of the package's sources and the dependencies' versions: what decides a run
+    besides the configuration, which the sweep's identity already covers. Content, not git, so
+    uncommitted edits count too."""
+    package = Path(unfalsified_opt.__file__).resolve().parent
+    digest = hashlib.sha256(json.dumps(versions(), sort_keys=True).encode("utf-8"))
+    for path in sorted(p for p in package.rglob("*") if p.is_file()
+                       and p.suffix in (".py", ".toml") and "__pycache__" not in p.parts):
+        digest.update(path.relative_to(package).as_posix().encode("utf-8") + b"\0")
+        digest.update(path.read_bytes() + b"\0")
+    return digest.hexdigest()
+
+
+def _sweep(kind: str, base: dict, variants: dict, draws: int, args) -> Sweep:
+    """The sweep of ``kind`` (nominal or spread) in its folder under --sweep-dir."""
+    distributions = {"plant.q0": {"distribution": "relative_normal",
+                                  "std": args.perturbation}} if draws else {}
+    seed = args.seed if draws else 0  # the nominal runs draw nothing: one folder for any seed
+
+    def make(out: Path) -> Sweep:
+        return Sweep(base, out=out, variants=variants, draws=draws, seed=seed,
+                     distributions=distributions, solver=args.solver, keep_runs=True)
+
+    # Constructing a Sweep touches no file: the first gives the identity that names the folder.
+    key = hashlib.sha256((make(args.sweep_dir).identity + _sources_digest()).encode("utf-8"))
+    return make(args.sweep_dir / f"{kind}-{key.hexdigest()[:12]}")
+
+
+def _run(sweep: Sweep, kind: str, workers: int, outcomes: dict) -> dict:
+    """Run (or resume) ``sweep`` (its outcome into ``outcomes[kind]``); its kept runs by
+    variant, in draw order, each a list of (column, case metrics, events) over the actuator
+    cases. SystemExit if any task did not finish: a page with a hole would look like a
+    measurement."""
+    table = sweep.run(workers=workers, plot=False, progress=True)
+    outcome = outcomes[kind] = table.attrs["outcome"]
+    print(f"{kind}: {len(table)} runs, {outcome.computed} computed, {outcome.reused} from "
+          f"{sweep.out}, {outcome.wall_time_s:.0f} s", flush=True)
+    bad = table[table["status"] != "ok"]
+    if len(bad):
+        lines = [f"  {row.task} ({row.variant}"
+                 + ("" if pd.isna(row.draw) else f", draw {row.draw}") + f"): {row.status}"
+                 + ("" if pd.isna(row.error) else f" — {row.error}")
+                 for row in bad.itertuples()]
+        raise SystemExit(f"{len(bad)} of the {kind} runs did not finish (re-run to retry "
+                         "the missing ones):\n" + "\n".join(lines))
+    runs: dict[str, list] = {}
+    for row in table.sort_values(["point", "draw"], na_position="first").itertuples():
+        runs.setdefault(row.variant, []).append(_kept_run(sweep.out / "runs" / row.task))
+    return runs
+
+
+def _kept_run(folder: Path) -> list[tuple[str, dict, tuple]]:
+    cases = json.loads((folder / "summary.json").read_text(encoding="utf-8"))["cases"]
+    events: dict[str, list] = {}
+    with open(folder / "events.csv", newline="", encoding="utf-8") as fh:
+        for row in csv.DictReader(fh):
+            # samples in µs, as integers: the comparison is of samples, not of float text
+            events.setdefault(row["case"], []).append((row["kind"], round(float(row["t"]) * 1e6)))
+    return [(_column(m["actuator_bandwidth_hz"]), m, tuple(events.get(label, ())))
+            for label, m in cases.items()]
+
+
+def _column(bandwidth) -> str:
+    bandwidth = float(bandwidth)  # summary.json writes an ideal actuator's as "inf"
+    return "ideal" if math.isinf(bandwidth) else f"{bandwidth:g} Hz"
 
 
 def _cell(m: dict) -> str:
@@ -185,25 +263,14 @@ def _first_difference(a: tuple, b: tuple) -> float | None:
     return None
 
 
-def _perturbed(config: dict, z: np.ndarray, eps: float) -> dict:
-    config = copy.deepcopy(config)
-    q0 = np.asarray(config["plant"]["q0"], dtype=float)
-    config["plant"]["q0"] = (q0 * (1.0 + eps * z)).tolist()
-    return config
-
-
-def run_row(base: dict, overrides: list[str], args, draws: np.ndarray,
-            controller: str = "unfalsified") -> tuple[list[str], list[str], list[str]]:
+def _row(nominal: list, perturbed: list[list]) -> tuple[list[str], list[str], list[str]]:
     """Nominal cells, spread cells (with draws) and the actuators whose events changed."""
-    config = apply_overrides(base, overrides)
     nominal_cells, spread_cells, changed = [], [], []
-    for bandwidth, column in zip(BANDWIDTHS, COLUMNS, strict=True):
-        nominal, events = _metrics(config, bandwidth, controller, args.solver)
-        nominal_cells.append(_cell(nominal))
-        if draws.size:
-            runs = [_metrics(_perturbed(config, z, args.perturbation), bandwidth, controller,
-                             args.solver) for z in draws]
-            cell, n_changed = _spread_cell(nominal, events, runs)
+    for j, (column, metrics, events) in enumerate(nominal):
+        nominal_cells.append(_cell(metrics))
+        if perturbed:
+            cell, n_changed = _spread_cell(metrics, events,
+                                           [(run[j][1], run[j][2]) for run in perturbed])
             spread_cells.append(cell)
             if n_changed:
                 changed.append(column)
@@ -218,12 +285,12 @@ def _changed_sentence(rows: list, spread: int) -> str:
             "are the same in every run): " + "; ".join(changed) + ".")
 
 
-def _table(title: str, rows: list[tuple[str, list[str]]]) -> list[str]:
-    return [HEAD.format(title)] + [f"| {label} | " + " | ".join(cells) + " |"
-                                   for label, cells in rows]
+def _table(title: str, columns: list[str], rows: list[tuple[str, list[str]]]) -> list[str]:
+    head = [f"| {title} | " + " | ".join(columns) + " |", "|---" * (len(columns) + 1) + "|"]
+    return head + [f"| {label} | " + " | ".join(cells) + " |" for label, cells in rows]
 
 
-def main() -> None:
+def _arguments(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("docs/robot-arm-ablation.md"))
     parser.add_argument("--spread", type=int, default=SPREAD,
@@ -233,12 +300,25 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--solver", default=None,
                         help="backend chain of the selection (default: the scenario's)")
-    args = parser.parse_args()
+    parser.add_argument("--workers", type=int, default=None,
+                        help="Dask worker processes (1: this process; default: the cores)")
+    parser.add_argument("--sweep-dir", type=Path, default=SWEEP_DIR,
+                        help=f"where the sweeps keep their records (default {SWEEP_DIR}/)")
+    args = parser.parse_args(argv)
     if args.spread < 0 or not (math.isfinite(args.perturbation) and args.perturbation > 0):
         parser.error("--spread must be ≥ 0 and --perturbation a positive number")
-    started = time.perf_counter()
-    draws = np.random.default_rng(args.seed).standard_normal((args.spread, 2))
-    base = load_config("robot-arm")
+    if args.seed < 0:
+        parser.error("--seed must be ≥ 0")
+    if args.workers is None:
+        args.workers = default_workers()
+    elif args.workers < 1:
+        parser.error("--workers must be ≥ 1")
+    return args
+
+
+def _command(args) -> str:
+    """The command that regenerates the page: the options that change what it says (where the
+    records are and how many workers compute them do not)."""
     options = [f"--spread {args.spread}"] if args.spread != SPREAD else []
     if args.spread and args.perturbation != PERTURBATION:
         options.append(f"--perturbation {args.perturbation:g}")
@@ -246,24 +326,49 @@ def main() -> None:
         options.append(f"--seed {args.seed}")
     if args.solver is not None:
         options.append(f"--solver {args.solver}")
-    command = " ".join(["python scripts/robot_arm_ablation.py", *options])
-    ablation, margins = [], []
-    for label, overrides, controller, into in (
-            [("Slotine–Li baseline", [], "slotine_li", ablation)]
-            + [(label, overrides, "unfalsified", ablation) for label, overrides in ABLATION]
-            + [(label, overrides, "unfalsified", margins) for label, overrides in MARGINS]):
-        into.append((label, run_row(base, overrides, args, draws, controller)))
-        print(f"| {label} | " + " | ".join(into[-1][1][0]) + " |", flush=True)
+    return " ".join(["python scripts/robot_arm_ablation.py", *options])
+
+
+def main(argv: list[str] | None = None) -> dict:
+    """Write the page; returns each sweep's ``SweepOutcome`` by kind (nominal, spread)."""
+    args = _arguments(argv)
+    outcomes: dict = {}
+    started = time.perf_counter()
+    base = load_config("robot-arm")
+    rows = [BASELINE] + [(label, [UNFALSIFIED, *overrides])
+                         for label, overrides in ABLATION + MARGINS]
+    variants = dict(rows)
+    if len(variants) != len(rows):
+        raise SystemExit("two rows of the ablation have the same label")
+    try:
+        sweeps = {"nominal": _sweep("nominal", base, variants, 0, args)}
+        if args.spread:
+            sweeps["spread"] = _sweep("spread", base, variants, args.spread, args)
+        print(f"{len(variants)} rows on {args.workers} worker(s), records under "
+              f"{args.sweep_dir}/", flush=True)
+        nominal = _run(sweeps["nominal"], "nominal", args.workers, outcomes)
+        perturbed = _run(sweeps["spread"], "spread", args.workers, outcomes) if args.spread else {}
+    except InvalidInputError as exc:
+        raise SystemExit(f"robot_arm_ablation: {exc}") from exc
+    columns = [column for column, _, _ in nominal[BASELINE[0]][0]]
+    cells = {}
+    for label in variants:
+        if [column for column, _, _ in nominal[label][0]] != columns:
+            raise SystemExit(f"{label}: its run has other actuator cases than the baseline's")
+        cells[label] = _row(nominal[label][0], perturbed.get(label, []))
+        print(f"| {label} | " + " | ".join(cells[label][0]) + " |", flush=True)
+    ablation = [(label, cells[label]) for label, _ in [BASELINE, *ABLATION]]
+    margins = [(label, cells[label]) for label, _ in MARGINS]
     lines = ["# Robot arm: what each remedy for actuator lag contributes", "",
-             f"Generated by `{command}` from the code of {_code_version()} (it prints its "
+             f"Generated by `{_command(args)}` from the code of {_code_version()} (it prints its "
              "running time). Each cell: RMS "
              "tracking error q1, q2; RMS torque u1, u2; median falsifications per 0.5 s "
              f"interval. {float(base['simulation']['duration']):g} s runs, scenario defaults of "
              "`scenarios/robot-arm.toml` unless listed.",
              "", "## Ablation", ""]
-    lines += _table("configuration", [(label, cells[0]) for label, cells in ablation])
+    lines += _table("configuration", columns, [(label, c[0]) for label, c in ablation])
     lines += ["", "## Sensitivity to the relax margin (the one number chosen by measurement)", ""]
-    lines += _table("selection, relax margin", [(label, cells[0]) for label, cells in margins])
+    lines += _table("selection, relax margin", columns, [(label, c[0]) for label, c in margins])
     if args.spread:
         lines += ["", EXPLANATION,
                   f"## Spread over {args.spread} seeded perturbations of q(0) (relative "
@@ -271,15 +376,22 @@ def main() -> None:
                   "Each cell: the nominal RMS errors and torques, with [min–max] over the "
                   "nominal and the perturbed runs where their printed digits differ; diverged "
                   "runs; and in how many perturbed runs the sequence of events (kind and "
-                  "sample) differs from the nominal one, from the earliest such time.", "",
-                  _changed_sentence(ablation + margins, args.spread), ""]
-        lines += _table("configuration", [(label, cells[1]) for label, cells in ablation])
+                  "sample) differs from the nominal one, from the earliest such time. "
+                  "Perturbed run k starts from q(0)·(1 + ε z) with z ~ N(0, I) drawn from "
+                  "`SeedSequence(seed, spawn_key=(k, 0))`, the sweep engine's "
+                  "`relative_normal` draws (the same for every row); the tables generated "
+                  "from the code of 520ad35 and before drew z from "
+                  "`numpy.random.default_rng(seed)`, so their perturbed runs are other runs.",
+                  "", _changed_sentence(ablation + margins, args.spread), ""]
+        lines += _table("configuration", columns, [(label, c[1]) for label, c in ablation])
         lines += [""]
-        lines += _table("selection, relax margin",
-                        [(label, cells[1]) for label, cells in margins])
+        lines += _table("selection, relax margin", columns,
+                        [(label, c[1]) for label, c in margins])
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
-    print(f"wrote {args.out} in {time.perf_counter() - started:.0f} s")
+    print(f"wrote {args.out} in {time.perf_counter() - started:.0f} s on {args.workers} "
+          "worker(s)")
+    return outcomes
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
