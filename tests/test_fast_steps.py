@@ -197,3 +197,78 @@ def test_five_second_runs_give_the_figures_of_the_code_before_the_float_steps(la
     light, heavy = ArmParameters().theta(), ArmParameters(me=20.0, Ie=2.5).theta()
     np.testing.assert_allclose(result.theta_true[0], light)
     np.testing.assert_allclose(result.theta_true[600], heavy)
+
+
+# ---------------------------------------------------------------- spacecraft frequency checks
+def spacecraft_models():
+    from unfalsified_opt.scenarios import spacecraft
+
+    config = load_config("spacecraft")
+    return config, {c: spacecraft.true_model(config, c) for c in spacecraft.CHANNELS}, \
+        spacecraft.weights(config)
+
+
+def test_batched_frequency_peaks_have_the_bits_of_frequency_check():
+    from unfalsified_opt.plants.spacecraft import frequency_check, frequency_grid, frequency_peaks
+
+    _, models, W = spacecraft_models()
+    rng = np.random.default_rng(9)
+    thetas = np.exp(rng.uniform(np.log([1e-5, 1e-3]), np.log([1e4, 1e4]), (300, 2)))
+    thetas[:3, 1] = 0.0  # C_d = 0: np.polymul drops the zero leading coefficient
+    for model in models.values():
+        omega = frequency_grid(model, 300)
+        peak_e, peak_u = frequency_peaks(model, thetas, W, omega, chunk=7)
+        for theta, e, u in zip(thetas, peak_e, peak_u, strict=True):
+            check = frequency_check(model, theta, W, omega)
+            assert e == check["peak_e"] and u == check["peak_u"]
+
+
+def test_safety_grid_finds_what_the_one_by_one_frequency_checks_find():
+    """The grid's counts and examples against a loop of frequency_check over the same points
+    (the code before the batched peaks), on a set that falsifies some good controllers."""
+    from unfalsified_opt.plants.spacecraft import frequency_check, frequency_grid
+    from unfalsified_opt.scenarios import spacecraft
+    from unfalsified_opt.sets.quadratic import QuadraticSet
+
+    config, models, W = spacecraft_models()
+    S = QuadraticSet.box(np.array([1e-3, 0.0]), np.array([1e4, 1e4]))
+    S.add_halfspaces(np.array([[1.0, 0.0]]), np.array([0.15]))  # falsifies θ₁ > 0.15
+    for channel, model in models.items():
+        lower, upper = [0.01, 1.0], [1.0, 100.0]
+        grid = spacecraft.safety_grid(config, channel, S, 12, 11, n_freq=200, lower=lower,
+                                      upper=upper)
+        omega = frequency_grid(model, 200)
+        good = [np.array([a, b]) for a in np.geomspace(0.01, 1.0, 12)
+                for b in np.geomspace(1.0, 100.0, 11)
+                if frequency_check(model, np.array([a, b]), W, omega)["meets"]]
+        falsified = [t for t in good if not S.contains(t)]
+        assert grid["truly_meeting"] == len(good) > 0
+        assert grid["truly_meeting_but_falsified"] == len(falsified) > 0
+        assert grid["falsified_examples"] == [t.tolist() for t in falsified[:5]]
+
+
+def test_region_mask_by_blocks_is_exact_membership_of_every_grid_point():
+    """Against φ̃ᵀQ̂φ̃ ≤ 0 evaluated point by point over the rows stamped by ``until`` (rows
+    from a short elevation run: nonconvex control rows and convex error rows), with blocks
+    small enough that points leave at different blocks."""
+    from unfalsified_opt.scenarios import spacecraft, spacecraft_region
+
+    config = load_config("spacecraft")
+    config["simulation"]["duration"] = 300.0
+    result = spacecraft.simulate_channel(config, "elevation", rng=np.random.default_rng(4))
+    S = result.unfalsified_set
+    theta1, theta2 = np.geomspace(5e-6, 1e4, 23), np.geomspace(1e-3, 1e4, 19)
+    rows = S.rows()
+    for until, row_block, point_block in ((200.0, 64, 50), (299.9, 1000, 37)):
+        expected = np.zeros((theta1.size, theta2.size), dtype=bool)
+        Q = rows.Q[rows.t <= until]
+        for i, a in enumerate(theta1):
+            for j, b in enumerate(theta2):
+                theta = np.array([a, b])
+                if np.all((theta >= S.lower) & (theta <= S.upper)):
+                    phi = np.append(S.to_coordinates(theta), 1.0)
+                    expected[i, j] = np.all(np.einsum("mij,i,j->m", Q, phi, phi) <= 0.0)
+        mask = spacecraft_region.region_mask(S, theta1, theta2, until, row_block=row_block,
+                                             point_block=point_block)
+        assert 0 < expected.sum() < expected.size
+        np.testing.assert_array_equal(mask, expected)

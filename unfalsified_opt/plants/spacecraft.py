@@ -113,6 +113,62 @@ def frequency_check(model: ChannelModel, theta, weights: Weights, omega) -> dict
             "meets": stable and peak_e < 1.0 and peak_u < 1.0, "T_er": ter, "T_ur": tur}
 
 
+def closed_loop_batch(model: ChannelModel, thetas) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """``closed_loop`` for every row of ``thetas`` (N, 2): three (N, deg + 1) coefficient
+    arrays, each row the polynomial ``closed_loop`` gives, padded with leading zeros to the
+    degree of the plant's denominator. Every coefficient is the same one- or two-term sum
+    of products that ``np.polymul``/``np.polyadd`` form, so the bits agree."""
+    num, den = model.transfer()
+    thetas = np.asarray(thetas, dtype=float).reshape(-1, 2)
+    cp = 1.0 / thetas[:, 0]
+    cd = thetas[:, 1] / thetas[:, 0]
+    m = num.size
+    derivative = num[None, :] * cd[:, None]  # num · C_d s, one power above num · C_p
+    char = np.tile(den, (thetas.shape[0], 1))
+    t_er = char.copy()
+    pd = np.zeros((thetas.shape[0], m + 1))
+    pd[:, :m] += derivative
+    pd[:, 1:] += num[None, :] * cp[:, None]
+    char[:, -(m + 1):] += pd
+    t_er[:, -(m + 1):-1] += derivative
+    return char, t_er, cp[:, None] * den[None, :]
+
+
+def frequency_peaks(model: ChannelModel, thetas, weights: Weights, omega,
+                    chunk: int = 16) -> tuple[np.ndarray, np.ndarray]:
+    """max|T_er W₁| and max|T_ur W₂| on ``omega`` for every row of ``thetas`` (shape (N, 2)).
+
+    The peaks of ``frequency_check`` for N controllers at once: a safety grid asks for
+    thousands, and evaluating them one by one cost a Python round of polynomial calls per θ.
+    The polynomials (``closed_loop_batch``) are evaluated by the Horner recursion of
+    ``np.polyval`` on (chunk, len(omega)) arrays, small enough to stay in cache, so every peak
+    has the bits ``frequency_check`` gives. Stability is not decided here (it needs the
+    roots: ``is_stable``).
+    """
+    s = 1j * np.asarray(omega)
+    inv_w1 = weights.w1_inverse_magnitude(omega)
+    inv_w2 = weights.w2_inverse_magnitude(omega)
+    char, t_er, t_ur = closed_loop_batch(model, thetas)
+    peak_e = np.empty(char.shape[0])
+    peak_u = np.empty(char.shape[0])
+    for start in range(0, char.shape[0], chunk):
+        rows = slice(start, start + chunk)
+        c = _horner(char[rows], s)
+        peak_e[rows] = np.max(np.abs(_horner(t_er[rows], s) / c) / inv_w1, axis=1)
+        peak_u[rows] = np.max(np.abs(_horner(t_ur[rows], s) / c) / inv_w2, axis=1)
+    return peak_e, peak_u
+
+
+def _horner(coefficients, s) -> np.ndarray:
+    """Row k: ``np.polyval(coefficients[k], s)``, the same operations in the same order
+    (leading zeros leave Horner's partial sums as they were)."""
+    y = np.zeros((coefficients.shape[0], s.size), dtype=complex)
+    for column in coefficients.T:
+        y *= s
+        y += column[:, None]
+    return y
+
+
 def frequency_grid(model: ChannelModel, n_points: int = 2000) -> np.ndarray:
     """Log-spaced frequencies (rad/s) plus a dense band around the flexible mode, whose
     resonance (half-power width 2ζω) a plain log grid can miss."""

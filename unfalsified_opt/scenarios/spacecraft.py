@@ -36,7 +36,14 @@ from ..config import (
 from ..errors import InvalidInputError
 from ..loop import Event, Supervisor, SupervisorConfig
 from ..outputs import EventTable, answered_solvers
-from ..plants.spacecraft import ChannelModel, Weights, frequency_check, frequency_grid
+from ..plants.spacecraft import (
+    ChannelModel,
+    Weights,
+    frequency_check,
+    frequency_grid,
+    frequency_peaks,
+    is_stable,
+)
 from ..select.rules import make_rule
 from ..signals import DiscreteFilter, FilterBank, RunningGram, discretize
 from .base import RunContext, Scenario, ScenarioResult, seconds, significant
@@ -282,24 +289,36 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     noise_v = float(plant["rate_noise"]) * rng.standard_normal(n_steps)
     quantum = float(plant["quantisation"])
     x = np.zeros(A.shape[0])
-    y_log = np.full(n_steps, np.nan)
-    u_log = np.full(n_steps, np.nan)
-    th_log = np.full((n_steps, 2), np.nan)
+    # one row per sample, (y, u, θ̂), written with one assignment; NaN after a divergence
+    log = np.full((n_steps, 4), np.nan)
     tags = np.arange(2 * n_tests)  # 2k: error test of filter k, 2k + 1: its control test
     diverged_at = None
+    # The scalars of a sample are Python floats (the same IEEE arithmetic as NumPy scalars,
+    # without their per-operation cost), and the filters' outputs go into one preallocated v.
+    times, ref = t_grid.tolist(), r.tolist()
+    noise_y_f, noise_v_f = noise_y.tolist(), noise_v.tolist()
+    b_u = np.ascontiguousarray(Bd[:, 0])
+    limit = float(sim["divergence_error"])
+    v = np.empty((n_tests, 6))  # (ξ₁, ξ₂, ψ₁, ψ₂, y, z) per test: F_k-filtered
+    acting = None
     for k in range(n_steps):
-        t = t_grid[k]
-        angle, rate = C @ x
-        y = angle + noise_y[k]
+        t = times[k]
+        angle, rate = (C @ x).tolist()
+        y = angle + noise_y_f[k]
         if quantum > 0:
-            y = quantum * np.round(y / quantum)
-        ydot = rate + noise_v[k]
-        theta = supervisor.active_theta(t) if fixed is None else fixed
-        u = (r[k] - y) / theta[0] - (theta[1] / theta[0]) * ydot
+            steps = y / quantum
+            # half to even, as np.round; a non-finite y (a diverging run) stays as it is
+            y = quantum * (round(steps) if math.isfinite(steps) else steps)
+        ydot = rate + noise_v_f[k]
+        active = supervisor.active_theta(t) if fixed is None else fixed
+        if active is not acting:
+            acting, theta = active, active.tolist()
+        u = (ref[k] - y) / theta[0] - (theta[1] / theta[0]) * ydot
         f = bank.step([u, ydot, y])  # (tests, 3): F_k ∗ (u, ẏ, y)
-        xi = w1.step(f[:, :2].ravel()).reshape(n_tests, 2)
-        z = w2.step(f[:, 0])
-        statistics = gram.add(np.column_stack([xi, f, z]))
+        v[:, 0:2] = w1.step(f[:, :2].ravel()).reshape(n_tests, 2)
+        v[:, 2:5] = f
+        v[:, 5] = w2.step(f[:, 0])
+        statistics = gram.add(v)
         if k % every == every - 1:
             rows = spec_constraints(statistics, margin)
             if fixed is None:
@@ -308,13 +327,15 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
                 added = S.add_quadratic(*rows, t, tag=tags)
                 if falsified_at is None and S.worst_violation(fixed, added.start)[0] > 0:
                     falsified_at = float(t)
-        y_log[k], u_log[k], th_log[k] = y, u, theta
-        x = Ad @ x + Bd[:, 0] * u
-        if not (np.isfinite(x).all() and abs(angle - r[k]) <= float(sim["divergence_error"])):
-            diverged_at = float(t)
+        log[k] = (y, u, *theta)
+        x = Ad @ x + b_u * u
+        if not (np.isfinite(x).all() and abs(angle - ref[k]) <= limit):
+            diverged_at = t
             break
         if progress is not None and k % 100 == 0:
             progress(k)
+    y_log, u_log = log[:, 0].copy(), log[:, 1].copy()
+    th_log = np.ascontiguousarray(log[:, 2:4])
     return ChannelResult(channel, t_grid, r, y_log, u_log, th_log, diverged_at,
                          time.perf_counter() - started, S, supervisor.events,
                          fixed=fixed is not None, falsified_at=falsified_at)
@@ -359,14 +380,13 @@ def safety_grid(config: dict, channel: str, S, n1: int = 40, n2: int = 40, n_fre
     th2 = np.geomspace(lo[1], hi[1], n2)
     model, W = true_model(config, channel), weights(config)
     omega = frequency_grid(model, n_freq)
-    good, falsified = [], []
-    for a in th1:
-        for b in th2:
-            theta = np.array([a, b])
-            if frequency_check(model, theta, W, omega)["meets"]:
-                good.append(theta)
-                if not S.contains(theta):
-                    falsified.append(theta)
+    # the peaks of every grid point at once (the bits of frequency_check); the roots, the
+    # dearer test, only where both peaks are below 1: "meets" needs all three
+    thetas = np.stack(np.meshgrid(th1, th2, indexing="ij"), axis=-1).reshape(-1, 2)
+    peak_e, peak_u = frequency_peaks(model, thetas, W, omega)
+    good = [theta for theta in thetas[(peak_e < 1.0) & (peak_u < 1.0)]
+            if is_stable(model, theta)]
+    falsified = [theta for theta in good if not S.contains(theta)]
     return {"grid": [n1, n2], "lower": lo.tolist(), "upper": hi.tolist(),
             "n_frequencies": int(omega.size), "truly_meeting": len(good),
             "truly_meeting_but_falsified": len(falsified),
