@@ -357,3 +357,16 @@ def test_variants_are_an_outer_axis_and_kept_runs_hold_each_runs_outputs(tmp_pat
     assert (tmp_path / "v" / "figures" / "toy.value.png").exists()
     with pytest.raises(UnknownOptionError, match="variant 'bad'"):
         Sweep(toy_config(), out=tmp_path / "w", variants={"bad": ["toy.z=1"]}, runner=TOY)
+
+
+def test_records_of_other_code_are_not_mixed_in_unless_asked(tmp_path):
+    toy_sweep(tmp_path, x=1.0, draws=2).run(workers=1)
+    manifest = tmp_path / "out" / "sweep.json"
+    document = json.loads(manifest.read_text())
+    document["code"] = "0" * 64  # as if the package had changed since
+    manifest.write_text(json.dumps(document))
+    with pytest.raises(InvalidInputError, match="computed by other code"):
+        toy_sweep(tmp_path, x=1.0, draws=2).run(workers=1)
+    sweep = toy_sweep(tmp_path, x=1.0, draws=2)
+    sweep.allow_code_change = True
+    assert sweep.run(workers=1).attrs["outcome"].reused == 2

@@ -62,6 +62,8 @@ def _parser() -> argparse.ArgumentParser:
                        "resumes")
     sweep.add_argument("--retry-failed", action="store_true",
                        help="recompute the tasks whose record is an error")
+    sweep.add_argument("--allow-code-change", action="store_true",
+                       help="resume on records that another version of the code computed")
     sweep.add_argument("--no-plot", action="store_true", help="do not write figures")
     sweep.add_argument("--quiet", action="store_true", help="no progress bar, no summary")
     _placement_arguments(sweep, "the tasks")
@@ -173,7 +175,7 @@ def _sweep(args) -> int:
         vary[key.strip()] = spec
     sweep = Sweep(args.scenario, out=args.out, vary=vary, draws=args.draws, seed=args.seed,
                   metrics=args.metrics, overrides=args.overrides, solver=args.solver,
-                  retry_failed=args.retry_failed)
+                  retry_failed=args.retry_failed, allow_code_change=args.allow_code_change)
     placement = _placement(args)
     try:
         table = sweep.run(workers=None if placement.scheduler else placement.workers,

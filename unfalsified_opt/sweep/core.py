@@ -25,7 +25,16 @@ from ..config import SWEEP_TABLE, apply_overrides, load_config, without_sweep
 from ..errors import InvalidInputError
 from ..scenarios import scenario as registered_scenario
 from ..scenarios.base import RunContext, Scenario, common_summary, simulate_checked
-from .records import FORMAT, MANIFEST, MISSING, RecordStore, cell, leaf_paths, resolve
+from .records import (
+    FORMAT,
+    MANIFEST,
+    MISSING,
+    RecordStore,
+    cell,
+    code_digest,
+    leaf_paths,
+    resolve,
+)
 from .spec import Task, identity, make_tasks, parse_axis, parse_distribution, parse_variants
 
 
@@ -96,6 +105,8 @@ class Sweep:
     ``runner``: a ``Scenario`` to run instead of the registered one of the configuration's
     ``scenario`` id (it must be importable by the workers: a module-level object of an
     installed module). ``retry_failed``: recompute tasks whose record is an error.
+    ``allow_code_change``: reuse records that other code computed (refused by default: the
+    manifest holds a digest of the package's sources).
     ``keep_runs``: also keep each run's own outputs (summary.json, trajectory.npz, events.csv)
     in ``out/runs/<task>/``; the workers must see ``out`` (a LocalCluster does).
     """
@@ -104,7 +115,7 @@ class Sweep:
                  seed: int = 0, metrics=(), overrides=(), distributions: dict | None = None,
                  solver: str | None = None, runner: Scenario | None = None,
                  retry_failed: bool = False, variants: dict | None = None,
-                 keep_runs: bool = False):
+                 keep_runs: bool = False, allow_code_change: bool = False):
         if isinstance(scenario, dict):
             loaded = copy.deepcopy(scenario)
         else:
@@ -141,6 +152,7 @@ class Sweep:
         self.out = Path(out)
         self.retry_failed = retry_failed
         self.keep_runs = keep_runs
+        self.allow_code_change = allow_code_change
         self.variants = {k: list(v) for k, v in (variants or {}).items()}
         self.tasks = make_tasks(self.config, self.axes, self.distributions, draws, seed,
                                 parse_variants(self.variants, self.config))
@@ -157,7 +169,8 @@ class Sweep:
     def manifest(self) -> dict:
         from ..outputs import versions
 
-        return {"format": FORMAT, "identity": self.identity, "scenario": self.scenario_id,
+        return {"format": FORMAT, "identity": self.identity, "code": code_digest(),
+                "scenario": self.scenario_id,
                 "config": self.config, "variants": self.variants,
                 "vary": {a.key: list(a.values) for a in self.axes},
                 "distributions": {d.key: {"distribution": d.kind, **d.parameters}
@@ -178,7 +191,7 @@ class Sweep:
             scheduler is not None) else Placement(
             workers=default_workers() if workers is None else workers)
         started = time.perf_counter()
-        store = RecordStore(self.out, self.manifest())
+        store = RecordStore(self.out, self.manifest(), allow_code_change=self.allow_code_change)
         found, unreadable = store.finished()
         outcome = SweepOutcome(unreadable=unreadable)
         todo = [t for t in self.tasks if t.task_id not in found or (
@@ -272,7 +285,8 @@ class Sweep:
         import pandas as pd
 
         if found is None:
-            found, _ = RecordStore(self.out, self.manifest()).finished()
+            found, _ = RecordStore(self.out, self.manifest(),
+                                   allow_code_change=True).finished()
         rows = []
         for t in self.tasks:
             record = found.get(t.task_id)

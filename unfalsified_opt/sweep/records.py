@@ -30,6 +30,21 @@ OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "fig
 """What a sweep folder may hold; another file means the folder is not (only) a sweep's."""
 
 
+def code_digest() -> str:
+    """A digest of the package's sources and packaged scenario files: records computed by other
+    code are not mixed into a sweep without being asked for (``allow_code_change``)."""
+    import hashlib
+
+    root = Path(__file__).resolve().parents[1]
+    digest = hashlib.sha256()
+    for path in sorted([*root.rglob("*.py"), *root.parent.joinpath("scenarios").glob("*.toml")]):
+        if "__pycache__" in path.parts:
+            continue
+        digest.update(path.relative_to(root.parent).as_posix().encode())
+        digest.update(path.read_bytes())
+    return digest.hexdigest()
+
+
 def write_json_atomic(path: Path, document) -> None:
     """``document`` as JSON at ``path``, complete or not at all."""
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
@@ -54,12 +69,12 @@ def write_json_atomic(path: Path, document) -> None:
 class RecordStore:
     """The records of one sweep under ``folder``; refuses a folder that holds another sweep's."""
 
-    def __init__(self, folder: Path, manifest: dict):
+    def __init__(self, folder: Path, manifest: dict, *, allow_code_change: bool = False):
         self.folder = Path(folder)
         self.records = self.folder / RECORDS
-        self._open(manifest)
+        self._open(manifest, allow_code_change)
 
-    def _open(self, manifest: dict) -> None:
+    def _open(self, manifest: dict, allow_code_change: bool) -> None:
         folder = self.folder
         if folder.exists() and not folder.is_dir():
             raise InvalidInputError(f"--out {folder}: exists and is not a folder")
@@ -78,6 +93,11 @@ class RecordStore:
                     f"--out {folder} holds the records of another sweep ({describe(found)}; "
                     f"it differs from this one in {differences(found, manifest)}). Choose "
                     "another --out, or remove the folder to start over")
+            if found.get("code") != manifest["code"] and not allow_code_change:
+                raise InvalidInputError(
+                    f"--out {folder}: its records were computed by other code (sources digest "
+                    f"{str(found.get('code'))[:12]}, now {manifest['code'][:12]}); choose "
+                    "another --out, or pass --allow-code-change to mix them in")
         else:
             if folder.is_dir():
                 foreign = sorted(p.name for p in folder.iterdir() if p.name not in OUTPUTS)
