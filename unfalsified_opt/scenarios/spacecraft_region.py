@@ -2,18 +2,20 @@
 figures), by rows in blocks and only for the points still inside.
 
 The figure's first version formed every (row, point) value at once: 57,000 rows × 400 points
-per block, 180 MB per product, 22 s for one panel at the end of the default run. A point that
-a block of rows excludes needs no later block, and most points leave after the first blocks,
-so here each block is evaluated on the survivors only.
+per block, 180 MB per product, 22 s for one panel at the end of the default run. Here the
+products are small blocks (in cache, and on one BLAS thread), and a point that a block of rows
+excludes is not evaluated on the later blocks.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-ROW_BLOCK = 2048
-POINT_BLOCK = 512
-"""Default rows × points per product: 8 MB of values for the max over rows."""
+ROW_BLOCK = 64
+POINT_BLOCK = 400
+"""Default rows × points per product: 64 × 400 × 9 = 230,400 multiply-adds, below OpenBLAS's
+2¹⁸ above which it splits a product over threads. On 2 busy cores that split made the same
+products 10× slower (measured: 15 s against 1.1 s for 57,000 rows × 4,621 points)."""
 
 
 def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float, *,
@@ -32,10 +34,12 @@ def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float, *,
     inside = np.zeros(T1.size, dtype=bool)
     for first in range(0, in_box.size, point_block):
         alive = in_box[first:first + point_block]
+        outer = np.einsum("pi,pj->ijp", phi[alive], phi[alive]).reshape(9, -1)
         for start in range(0, flat.shape[0], row_block):
             if alive.size == 0:
                 break
-            outer = np.einsum("pi,pj->ijp", phi[alive], phi[alive]).reshape(9, -1)
-            alive = alive[np.max(flat[start:start + row_block] @ outer, axis=0) <= 0.0]
+            keep = np.max(flat[start:start + row_block] @ outer, axis=0) <= 0.0
+            if not keep.all():
+                alive, outer = alive[keep], outer[:, keep]
         inside[alive] = True
     return inside.reshape(T1.shape)
