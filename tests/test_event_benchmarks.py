@@ -52,5 +52,7 @@ def test_certified_event_solve_against_the_numpy_floor_and_naive_cvxpy(n_rows):
     assert result.ok
     # the tie-break keeps at least (1 − 1e-3) of the radius; the naive LP has none
     assert reference * (1 - 1e-3) * (1 - 1e-6) <= result.figure <= reference * (1 + 1e-6)
+    # issue 15 asks for 2x; measured 3.6-4.6x at 5,000 rows and 2.0-2.2x at 20,000 under load
+    # (the fixed cost of two small solves and their Python around them): the honest bound stays
     assert fast <= 5.0 * floor
     assert naive >= 50.0 * fast

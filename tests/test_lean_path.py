@@ -257,3 +257,91 @@ def test_the_lean_check_covers_the_new_rows_only_and_never_passes_a_nan():
     assert row == new.start + 1 and worst == pytest.approx(49.0)  # −θ₁ ≤ −49 at θ = 0
     S._G[new.start, 0] = np.nan
     assert S.worst_violation(np.zeros(4), new.start) == (np.inf, new.start)
+
+
+# ------------------------------------------------------------------ quadratic rows (spacecraft)
+def same_fields(a, b) -> bool:
+    """Every array field of two row records, bit for bit (NaN equal to NaN)."""
+    fields = a.__dataclass_fields__
+    return all(np.array_equal(getattr(a, f), getattr(b, f),
+                              equal_nan=getattr(a, f).dtype.kind == "f") for f in fields)
+
+
+def test_observe_quadratic_stores_and_decides_as_the_validating_path(monkeypatch):
+    """A 200 s spacecraft azimuth run (7 events) through Supervisor.observe_quadratic, whose lean
+    append is QuadraticSet.add_quadratic_lean, against the same run through add_quadratic."""
+    from unfalsified_opt.scenarios.spacecraft import simulate_channel
+    from unfalsified_opt.sets.quadratic import QuadraticSet
+
+    config = apply_overrides(load_config("spacecraft"), ["simulation.duration=200"])
+
+    def run():
+        snapshots = []
+        result = simulate_channel(config, "azimuth", rng=np.random.default_rng(0),
+                                  wrap_rule=lambda rule: _Snapshots(rule, snapshots))
+        return result, snapshots
+
+    lean_result, lean_snapshots = run()
+    monkeypatch.setattr(QuadraticSet, "add_quadratic_lean", QuadraticSet.add_quadratic)
+    result, snapshots = run()
+    assert len(result.events) == len(lean_result.events) >= 3
+    assert all(same_event(a, b) for a, b in zip(result.events, lean_result.events, strict=True))
+    assert len(snapshots) == len(lean_snapshots)
+    assert all(same_fields(a, b) for a, b in zip(snapshots, lean_snapshots, strict=True))
+
+
+@pytest.mark.parametrize("case", ["NaN in A", "inf in B", "NaN in C", "A not symmetric",
+                                  "A wrong shape"])
+def test_observe_quadratic_refuses_bad_rows_and_stays_as_it_was(case):
+    from unfalsified_opt.select import make_rule
+    from unfalsified_opt.sets.quadratic import QuadraticSet
+
+    A, B, C = np.eye(2)[None] * 1.0, np.zeros((1, 2)), np.array([-1.0])
+    bad = {"NaN in A": (A * np.nan, B, C), "inf in B": (A, B + np.inf, C),
+           "NaN in C": (A, B, C * np.nan), "A not symmetric": (A + [[0.0, 1.0], [0.0, 0.0]], B, C),
+           "A wrong shape": (np.ones((1, 3, 3)), B, C)}[case]
+    Q = QuadraticSet.box([-2.0, -2.0], [2.0, 2.0])
+    sup = Supervisor(Q, [0.0, 0.0], SupervisorConfig(rule=make_rule("deepest"),
+                                                     empty_policy="keep"))
+    sup.observe_quadratic(0.0, A, B, C)
+    before = Q.rows()
+    with pytest.raises(InvalidInputError) as expected:
+        QuadraticSet.box([-2.0, -2.0], [2.0, 2.0]).add_quadratic(*bad, 0.1)
+    with pytest.raises(InvalidInputError) as got:
+        sup.observe_quadratic(0.1, *bad)
+    assert str(got.value) == str(expected.value)
+    assert same_fields(Q.rows(), before)
+
+
+# ------------------------------------------------------------------ the cached rounding bound
+def test_the_cached_rounding_bound_equals_a_fresh_one_after_any_sequence_of_updates():
+    """certify() keeps 4(n+2)·eps·(|ĉ| + level·ŵ) per row between calls; after appends, level
+    changes, forgetting, pruning and resets it must give what a fresh copy (nothing cached)
+    gives, bit for bit."""
+    rng = np.random.default_rng(15)
+    for trial in range(30):
+        S = HalfspaceSet.box(-10.0 * np.ones(3), 10.0 * np.ones(3), capacity=16)
+        t = 0.0
+        for _ in range(25):
+            op = rng.integers(7)
+            t += 0.01
+            if op <= 2:
+                k = int(rng.integers(1, 4))
+                A = rng.normal(size=(k, 3)) * 10.0 ** rng.integers(-3, 4)
+                S.add_slabs_lean(A, A @ rng.normal(size=3), np.abs(rng.normal(size=k)) + 0.1,
+                                 t)
+            elif op == 3:
+                G = rng.normal(size=(2, 3))
+                S.add_halfspaces_lean(G, np.abs(rng.normal(size=2)) * 5.0, t)
+            elif op == 4 and S._pruned_level is None:
+                S.set_level(float(rng.uniform(0.5, 3.0)))
+            elif op == 5:
+                S.forget_before(t - 0.05)
+            elif op == 6 and trial % 15 == 0 and S._pruned_level is None:
+                S.prune()  # a few LPs per threshold: kept rare
+            if rng.random() < 0.1:
+                S.reset()
+            theta = rng.normal(size=3)
+            got, fresh = S.certify(theta), S.copy().certify(theta)
+            assert got.max_violation == fresh.max_violation, (trial, op)
+            assert got.certified == fresh.certified

@@ -188,10 +188,11 @@ class Supervisor:
 
     def observe_quadratic(self, t: float, A, B, C, tag=None) -> bool:
         """Stream one sample's quadratic constraints θᵀAθ − 2θᵀB + C ≤ 0 (a QuadraticSet)."""
-        self._require("add_quadratic")
+        self._require("add_quadratic_lean")
         start = self.set.n_constraints
-        self.set.add_quadratic(A, B, C, t=t, tag=tag)
-        self._last_sample = (self.set.add_quadratic, (A, B, C), tag)
+        add = self.set.add_quadratic_lean  # add_quadratic's rows and refusals, cheaper checks
+        add(A, B, C, t, tag=tag)
+        self._last_sample = (add, (A, B, C), tag)
         return self._check(t, start)
 
     def reset_data(self, t: float) -> None:
