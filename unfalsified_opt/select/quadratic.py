@@ -91,7 +91,7 @@ class _Geometry:
         self.flat = self.Q.reshape(self.Q.shape[0], (S.n + 1) ** 2)
         self.m = self.Q.shape[0]
         self.n = S.n
-        self._positive: dict[int, np.ndarray] = {}
+        self._plus = self._plus_ready = self._plus_modified = None
 
     def values(self, x):
         phi = np.append(x, 1.0)
@@ -102,20 +102,50 @@ class _Geometry:
         return np.clip(x, self.lo + margin, self.hi - margin)
 
     def restricted(self, rows, x, vals):
-        """(P, q, r, restricted?) of the rows' convex restrictions around x (see the module)."""
+        """(P, q, r, restricted?) of the rows' convex restrictions around x (see the module).
+
+        A⁺ does not depend on x: it is computed once per row (the first time the row enters a
+        working set) and kept for the rest of the call, which re-centres many times."""
         A = self.Q[rows, :-1, :-1]
         b = self.Q[rows, :-1, -1]
-        P = A.copy()
-        maybe = np.flatnonzero(self.kind[rows] >= 2)  # degenerate or nonconvex: may have λ < 0
-        modified = False
-        if maybe.size:
-            lam, V = np.linalg.eigh(A[maybe])
-            negative = np.minimum(lam, 0.0)
-            if np.any(negative < 0):
-                modified = True
-                P[maybe] = A[maybe] - np.einsum("kij,kj,klj->kil", V, negative, V)
+        if self._plus is None:
+            self._plus = np.empty((self.m, self.n, self.n))
+            self._plus_ready = np.zeros(self.m, dtype=bool)
+            self._plus_modified = np.zeros(self.m, dtype=bool)
+        todo = rows[~self._plus_ready[rows]]
+        if todo.size:
+            A_new = self.Q[todo, :-1, :-1]
+            P_new = A_new.copy()
+            maybe = np.flatnonzero(self.kind[todo] >= 2)  # degenerate or nonconvex: λ < 0?
+            if maybe.size:
+                lam, V = np.linalg.eigh(A_new[maybe])
+                negative = np.minimum(lam, 0.0)
+                has = np.any(negative < 0, axis=1)
+                P_new[maybe] = A_new[maybe] - np.einsum("kij,kj,klj->kil", V, negative, V)
+                self._plus_modified[todo[maybe]] = has
+            self._plus[todo] = P_new
+            self._plus_ready[todo] = True
         q = np.einsum("kij,j->ki", A, x) + b
-        return P, q, vals[rows].copy(), modified
+        return (self._plus[rows], q, vals[rows].copy(),
+                bool(self._plus_modified[rows].any()))
+
+
+EXTRAPOLATE_MIN, EXTRAPOLATE_MAX = 0.05, 0.95
+"""Ratios of successive gains of the convex–concave procedure between which a jump along the
+last step is tried (see ``_deepest_from``)."""
+
+
+def _warm_start(n, r, ws, warm, gain, spread):
+    """(z, λ) to start a subproblem from the previous answer: δ = 0 (the new centre), s just
+    below the tightest row (by the last gain of the procedure: about what is still to be won)
+    and the previous multipliers of the rows that stay (0 for new rows)."""
+    rows, lam_prev = warm
+    lam0 = np.zeros(ws.size)
+    pos = np.minimum(np.searchsorted(ws, rows), ws.size - 1)
+    present = ws[pos] == rows
+    lam0[pos[present]] = lam_prev[present]
+    margin = min(max(gain, 1e-6 * spread), 0.5 * spread)
+    return np.append(np.zeros(n), float(np.min(-r)) - margin), lam0
 
 
 def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
@@ -132,19 +162,25 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
     ws = initial_working_set(-vals, hint)
     slack = -float(np.max(vals))
     optimal = False
+    c = np.zeros(n + 1)
+    c[n] = -1.0
+    warm = None  # (rows, multipliers) of the last primal–dual answer
+    gain = np.inf
     for _ in range(MAX_CCP):
         for _ in range(MAX_ROUNDS):
             P, q, r, modified = geo.restricted(ws, x, vals)
             spread = max(float(np.max(np.abs(r))), START_FLOOR * (1.0 + float(x @ x)))
             s0 = float(np.min(-r)) - 0.5 * spread
             z0 = np.append(np.zeros(n), s0)
-            c = np.zeros(n + 1)
-            c[n] = -1.0
             # t₀ centres the start along s: there ∂/∂s of the barrier, Σ 1/(−rᵢ − s₀), equals t
             t0 = float(np.sum(1.0 / (-r - s0)))
             started = time.perf_counter()
             out = _barrier.solve(c, None, P, q, r, np.ones(r.shape[0]), geo.lo - x, geo.hi - x,
-                                 z0, gap_tol=REL_TOL * spread, gap_rel=REL_TOL, t0=t0)
+                                 z0, gap_tol=REL_TOL * spread, gap_rel=REL_TOL, t0=t0,
+                                 warm=None if warm is None
+                                 else _warm_start(n, r, ws, warm, gain, spread))
+            # the next subproblem starts from this one's multipliers (primal–dual answers)
+            warm = (ws, out.lam) if isinstance(out, _barrier.PrimalDualResult) else None
             stats.solve_time += time.perf_counter() - started
             stats.n_solves += 1
             stats.iterations += out.newton_steps
@@ -166,8 +202,21 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
         new_slack = -float(np.max(vals_new))
         if new_slack < slack:  # round-off floor: the previous point is as good
             break
-        gain = new_slack - slack
+        previous_gain, gain = gain, new_slack - slack
+        x_old = x
         x, vals, slack = x_new, vals_new, new_slack
+        ratio = gain / previous_gain
+        if EXTRAPOLATE_MIN < ratio < EXTRAPOLATE_MAX:
+            # The procedure crawls (linear convergence, steps shrinking by `ratio`): try the
+            # sum of the geometric series of the remaining steps. The jump is kept only when
+            # the exact minimum slack over all rows is larger there, so the slack still never
+            # decreases, and the next restriction is built around the point the jump reached.
+            x_try = geo.interior(x + (ratio / (1.0 - ratio)) * (x - x_old))
+            vals_try = geo.values(x_try)
+            slack_try = -float(np.max(vals_try))
+            if slack_try > slack:
+                gain += slack_try - slack
+                x, vals, slack = x_try, vals_try, slack_try
         # an unfinished solve (stopped at round-off, or far from the set, where the shifted
         # data lose digits) is repeated around the new point, as the convex–concave procedure
         # itself is

@@ -275,3 +275,140 @@ def _relaxed_copy(S, tol):
     Q[:, -1, -1] -= tol
     relaxed._load_rows(type(rows)(Q, rows.rho, rows.kind, rows.t, rows.tag), S.n_prior)
     return relaxed
+
+
+# ------------------------------------------------------------------ cheap pruning (outer boxes)
+BOX_COND = 1e6
+"""Convex rows whose scaled A has a condition number above this give no box (their centre and
+radius would carry more than BOX_PAD of relative error)."""
+BOX_PAD = 1e-6
+"""Relative (and, times 1 + |centre|, absolute) padding of every computed ellipsoid box: about
+1e3 times the error of the centre and radius computed from a matrix with cond ≤ BOX_COND."""
+BOX_PASSES = 3
+"""Shrinking passes per threshold: each pass relaxes the rows by tol plus the rounding bound
+on the box of the previous pass (smaller boxes round less)."""
+
+
+def _rounding_on_box(n, lo, hi):
+    """``QuadraticSet.rounding_bound`` at the box point farthest from the origin."""
+    far = np.maximum(np.abs(lo), np.abs(hi))
+    k = n + 1
+    return 2.0 * (k * k + 4) * np.finfo(float).eps * (1.0 + float(far @ far))
+
+
+def _ellipsoids(Q, kind, n):
+    """(rows, centre, diag(A⁻¹), ρ) of the well-conditioned convex rows: each
+    {x : xᵀAx + 2bᵀx + c ≤ ε} is the ellipsoid (x − x₀)ᵀA(x − x₀) ≤ ρ + ε, x₀ = −A⁻¹b,
+    ρ = bᵀA⁻¹b − c, whose box is x₀ ± √((ρ + ε)·diag(A⁻¹))."""
+    rows = np.flatnonzero(kind == 1)
+    if rows.size == 0:
+        return rows, np.zeros((0, n)), np.zeros((0, n)), np.zeros(0)
+    A = Q[rows, :n, :n]
+    b = Q[rows, :n, n]
+    c = Q[rows, n, n]
+    eig = np.linalg.eigvalsh(A)
+    good = (eig[:, 0] > 0) & (eig[:, -1] <= BOX_COND * eig[:, 0])
+    rows, A, b, c = rows[good], A[good], b[good], c[good]
+    inverse = np.linalg.inv(A) if rows.size else np.zeros((0, n, n))
+    centre = -np.einsum("kij,kj->ki", inverse, b)
+    rho = -np.einsum("ki,ki->k", b, centre) - c
+    return rows, centre, np.einsum("kii->ki", inverse), rho
+
+
+def _outer_box(lo, hi, centre, diag, rho, eps_rows):
+    """The prior box ∩ the padded boxes of the given ellipsoids relaxed by eps_rows."""
+    if centre.shape[0] == 0:
+        return lo, hi
+    half = np.sqrt(np.maximum(rho + eps_rows, 0.0)[:, None] * diag)
+    pad = BOX_PAD * (half + 1.0 + np.abs(centre))
+    return (np.maximum(lo, np.max(centre - half - pad, axis=0)),
+            np.minimum(hi, np.min(centre + half + pad, axis=0)))
+
+
+def _upper_on_box_flat(flat, convex, lo, hi):
+    """``upper_on_box`` for rows given flat ((n+1)² entries each) with their convexity known
+    (linear, convex and degenerate rows: the class stored with the row, so no eigenvalues
+    here): the same interval bound, and the vertex maximum for convex rows, both as one
+    product each."""
+    n = lo.shape[0]
+    k = n + 1
+    lo1, hi1 = np.append(lo, 1.0), np.append(hi, 1.0)
+    corners = np.stack([np.outer(lo1, lo1), np.outer(lo1, hi1), np.outer(hi1, lo1),
+                        np.outer(hi1, hi1)])
+    prod_hi = corners.max(axis=0)
+    prod_lo = corners.min(axis=0)
+    square_lo = np.where((lo1 <= 0) & (hi1 >= 0), 0.0, np.minimum(lo1**2, hi1**2))
+    prod_lo[np.arange(k), np.arange(k)] = square_lo
+    bound = np.maximum(flat, 0.0) @ prod_hi.ravel() + np.minimum(flat, 0.0) @ prod_lo.ravel()
+    if n <= 10 and convex.any():
+        vertices = np.array(np.meshgrid(*[(lo[j], hi[j]) for j in range(n)],
+                                        indexing="ij")).reshape(n, -1).T
+        phi = np.hstack([vertices, np.ones((vertices.shape[0], 1))])
+        outer = (phi[:, :, None] * phi[:, None, :]).reshape(phi.shape[0], -1)
+        at_vertices = (flat[convex] @ outer.T).max(axis=1)
+        bound[convex] = np.minimum(bound[convex], at_vertices)
+    scale = np.abs(flat).sum(axis=1) * max(1.0, float(np.max(np.abs(np.r_[lo, hi]))))**2
+    return bound + 16.0 * np.finfo(float).eps * scale
+
+
+def prune_box(S, *, tol=1e-8) -> int:
+    """Drop data rows that hold everywhere on an outer box of the set (SPEC §2.4); cheap:
+    O(rows) NumPy work, no solver, so it can run at every event. Returns how many.
+
+    The box is the prior box (relaxed by tol and its rounding) intersected with the boxes of
+    the convex rows (ellipsoids; the rows relaxed by tol plus the rounding bound on the box,
+    so that every θ ``contains`` accepts with any tol′ ≤ tol lies in it, see below), shrunk in
+    BOX_PASSES passes. A candidate row is dropped when its proven upper bound on the box
+    (``upper_on_box``) is below minus the rounding bound there: its computed value is then
+    negative at every such θ, so ``contains(θ, tol′)`` answers the same with or without it.
+
+    Forgetting: as in ``prune``, a row stamped tⱼ is dropped only by a box built from the
+    prior rows and kept rows stamped at or after the threshold τ > tⱼ (thresholds: +inf, then
+    the stamps a quarter, a half and three quarters of the way from the newest), so no later
+    ``forget_before`` removes a proof row while keeping the row it proved redundant.
+
+    Why θ stays in the box: ``contains(θ, tol′)`` means (θ − upper)/d ≤ tol′ as computed and
+    every computed row value ≤ tol′. The computed box comparison is off by at most
+    2 eps·|value| (accounted for by relaxing the prior box); a row's exact value is then
+    ≤ tol′ + r(θ) (``rounding_bound``), and θ in the box of pass k gives r(θ) ≤ r(box_k), so θ
+    lies in the ellipsoid relaxed by tol + r(box_k), hence in box_{k+1}. By induction θ lies
+    in the last box, where a dropped row's exact value is < −r(box), so its computed one < 0.
+    """
+    p, m = S.n_prior, S.n_constraints
+    if m == p:
+        return 0
+    n = S.n
+    Q, kind = S._live()
+    flat = Q.reshape(m, (n + 1) ** 2)
+    stamps = S._rows.live("t")
+    stamps = np.where(np.isnan(stamps), np.inf, stamps)
+    lo = S.to_coordinates(S.lower)
+    hi = S.to_coordinates(S.upper)
+    slack = tol + 4.0 * np.finfo(float).eps * (1.0 + np.maximum(np.abs(lo), np.abs(hi)))
+    lo, hi = lo - slack, hi + slack
+    rows, centre, diag, rho = _ellipsoids(Q, kind, n)
+    dropped = np.zeros(m, dtype=bool)
+    for tau in _thresholds(stamps[p:]):
+        candidate = np.zeros(m, dtype=bool)
+        candidate[p:] = (stamps[p:] < tau) & ~dropped[p:]
+        if not candidate.any():
+            continue
+        proof = (rows < p) | ((stamps[rows] >= tau) & ~dropped[rows])
+        b_lo, b_hi = lo, hi
+        for _ in range(BOX_PASSES):
+            eps_rows = tol + _rounding_on_box(n, b_lo, b_hi)
+            b_lo, b_hi = _outer_box(lo, hi, centre[proof], diag[proof], rho[proof], eps_rows)
+            if np.any(b_lo > b_hi):
+                break  # the relaxed proof rows are empty together: nothing is claimed
+        if np.any(b_lo > b_hi):
+            continue
+        margin = _rounding_on_box(n, b_lo, b_hi)
+        index = np.flatnonzero(candidate)
+        # linear and strictly convex rows peak at a vertex; "degenerate" ones may carry an
+        # eigenvalue of −kind_tol, so they get the interval bound only
+        bound = _upper_on_box_flat(flat[index], kind[index] <= 1, b_lo, b_hi)
+        dropped[index[bound < -margin]] = True
+    count = int(np.count_nonzero(dropped))
+    if count:
+        S._drop(dropped)
+    return count

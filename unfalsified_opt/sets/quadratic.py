@@ -688,13 +688,23 @@ class QuadraticSet(BoxPrior):
             "found and the S-lemma bound proves nothing"
         )
 
-    def prune(self, solver=None, *, tol: float = DEFAULT_TOL) -> int:
+    def prune(self, solver=None, *, tol: float = DEFAULT_TOL, method: str = "sdp") -> int:
         """Drop data rows proven redundant by rows at least as new (so that no later
-        ``forget_before`` changes a membership answer); returns how many. See
-        ``select/quadratic_bounds.prune`` for the rule and its argument."""
-        from ..select.quadratic_bounds import prune
+        ``forget_before`` changes a membership answer); returns how many.
 
-        return prune(self, solver=solver, tol=tolerance(tol))
+        ``method="sdp"``: S-lemma outer boxes (up to 4(1 + 2n) small SDPs through cvxpy; tight,
+        slow: ``select/quadratic_bounds.prune``). ``method="box"``: the prior box intersected
+        with the convex rows' ellipsoid boxes (NumPy only, O(rows), cheap enough for every
+        event: ``select/quadratic_bounds.prune_box``). Either never changes a membership
+        answer of ``contains(θ, tol′)`` for tol′ ≤ tol."""
+        from ..select.quadratic_bounds import prune, prune_box
+
+        tol = tolerance(tol)
+        if method == "box":
+            return prune_box(self, tol=tol)
+        if method == "sdp":
+            return prune(self, solver=solver, tol=tol)
+        raise InvalidInputError(f"unknown prune method {method!r}; choose 'sdp' or 'box'")
 
     # ------------------------------------------------------------------ persistence
     def save(self, path) -> None:
