@@ -46,8 +46,9 @@ def box_rows(centre, lower, upper, sigma):
 
 def scale_of(slacks: np.ndarray, span: np.ndarray) -> float:
     """σ for the shifted, scaled coordinates: the size of the working-set slacks."""
-    width = float(np.max(span)) if span.size else 1.0
-    sigma = float(np.max(np.abs(slacks))) if slacks.size else 0.5 * width
+    # the ndarray methods, not np.max: the same reduction without NumPy's Python dispatch
+    width = float(span.max()) if span.size else 1.0
+    sigma = float(np.abs(slacks).max()) if slacks.size else 0.5 * width
     return max(sigma, 1e-6 * width, 1e-12)
 
 

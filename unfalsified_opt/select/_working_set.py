@@ -140,7 +140,7 @@ def solve(
     warm_capable = accepts_warm_start(backend)
     warm = None
     n_fixed = fixed_A.shape[0]
-    clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
+    fixed_used, any_clipped, clipped_A, clipped_b = _clip(fixed_A, fixed_b, trust)
     for _ in range(max_rounds):
         if ws.size:
             A = np.concatenate((fixed_A, rows_A(ws)))
@@ -168,15 +168,15 @@ def solve(
             return out  # keep the last checked point (the callers certify it themselves)
         if status == Status.INFEASIBLE and any_clipped:
             trust *= 100.0  # the trust region, not the problem, may exclude every point
-            clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
+            fixed_used, any_clipped, clipped_A, clipped_b = _clip(fixed_A, fixed_b, trust)
             continue
         if not has_solution:
             out.x = None
             return out
         x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
-        if any_clipped and np.any(fixed_used[clipped] - fixed_A[clipped] @ x <= 1e-6 * trust):
+        if any_clipped and np.count_nonzero(clipped_b - clipped_A @ x <= 1e-6 * trust):
             trust *= 100.0
-            clipped, fixed_used, any_clipped = _clip(fixed_b, trust)
+            fixed_used, any_clipped, clipped_A, clipped_b = _clip(fixed_A, fixed_b, trust)
             if warm_capable:
                 warm = _warm_start(raw, n_fixed, ws, ws)
             continue
@@ -232,11 +232,15 @@ _NO_ROWS = np.zeros(0)
 _NO_ROWS.flags.writeable = False
 
 
-def _clip(fixed_b: np.ndarray, trust: float):
-    """The fixed rows beyond the trust region, the right-hand sides clipped to it, and whether
-    any row is clipped (recomputed only when the trust region changes)."""
+def _clip(fixed_A: np.ndarray, fixed_b: np.ndarray, trust: float):
+    """The right-hand sides clipped to the trust region, whether any row is clipped, and the
+    clipped rows with their clipped right-hand sides (recomputed only when the trust region
+    changes)."""
     clipped = fixed_b > trust
-    return clipped, np.minimum(fixed_b, trust), bool(clipped.any())
+    used = np.minimum(fixed_b, trust)
+    if not np.count_nonzero(clipped):
+        return used, False, None, None
+    return used, True, fixed_A[clipped], used[clipped]
 
 
 def _warm_start(raw, n_fixed: int, old_ws: np.ndarray, new_ws: np.ndarray) -> WarmStart | None:

@@ -223,9 +223,9 @@ def radius_at(theta, slack, kappa, lower, upper, *, directional: bool = False) -
     """The signed radius at θ: the least distance to a box side or a directional row's boundary
     (np.min propagates NaN, where Python's min would skip it). ``directional`` says that every
     row is (κ > 0), which spares the mask."""
-    box = float(np.min(np.minimum(theta - lower, upper - theta)))
+    box = float(np.minimum(theta - lower, upper - theta).min())
     if directional:
-        rows = float(np.min(slack, initial=np.inf))
+        rows = float(slack.min()) if slack.size else np.inf
     else:
         rows = float(np.min(slack, where=kappa > 0, initial=np.inf))
     return box if box != box or box < rows else rows

@@ -636,14 +636,15 @@ class HalfspaceSet(BoxPrior):
         live rows at this very θ (the selection rules keep it from their last all-row check,
         so the check is not repeated)."""
         m = self._m
-        theta_size = float(np.sqrt(self._n) * np.max(np.abs(theta)))
+        # ndarray methods rather than np.max: the same reductions, NaN included, less dispatch
+        theta_size = float(np.sqrt(self._n) * np.abs(theta).max())
         if m:
             bound = self._rounding_up_to(m) - slack
             row_bound = float(bound.max()) + self._rounding_factor * theta_size + _TINY
         else:
             row_bound = 0.0
         # x ↦ x + 2·eps·|x| (_box_rounding) is increasing, so its maximum is at the largest excess
-        box_excess = float(np.max(np.maximum(self._lower - theta, theta - self._upper)))
+        box_excess = float(np.maximum(self._lower - theta, theta - self._upper).max())
         box_bound = box_excess + 2.0 * _EPS * abs(box_excess)
         if row_bound != row_bound or box_bound != box_bound:  # NaN: Python's max would skip it
             worst = float("nan")
