@@ -1,6 +1,7 @@
 """Adversarial review of the sweep engine (issue 14, docs/sweeps.md).
 
-Each xfail(strict=True) test shows one defect: it fails now and passes once the defect is fixed.
+Each test but the guards at the end showed one defect when it was written (as a strict xfail);
+the defects are fixed and the tests now guard the fixes.
 The oracles avoid the library's own code where they can: the toy scenario's value is x² (no
 noise), so a row's metric can be checked against its own axis or drawn value by arithmetic.
 The few plain tests guard behaviour that held under attack.
@@ -49,9 +50,6 @@ def _scenario(summary_of_toy) -> Scenario:
 
 
 # ---------------------------------------------------------------------- identity and resume
-@pytest.mark.xfail(strict=True, reason="the identity digest sorts the variant labels, but task "
-                   "ids number the variants in the given order: reordering them reuses the "
-                   "records of one variant as another's")
 def test_reordered_variants_never_reuse_another_variants_records(tmp_path):
     def sweep(variants):
         return Sweep(toy_config(), out=tmp_path / "v", variants=variants, metrics=["toy.value"],
@@ -67,9 +65,6 @@ def test_reordered_variants_never_reuse_another_variants_records(tmp_path):
         expected)
 
 
-@pytest.mark.xfail(strict=True, reason="RecordStore.finished ignores the identity each record "
-                   "carries: a record of another sweep copied into records/ is taken as this "
-                   "sweep's result")
 def test_a_record_of_another_sweep_copied_in_is_not_taken_as_this_sweeps(tmp_path):
     def sweep(name, seed):
         return Sweep(toy_config(), out=tmp_path / name, draws=2, seed=seed,
@@ -87,9 +82,6 @@ def test_a_record_of_another_sweep_copied_in_is_not_taken_as_this_sweeps(tmp_pat
     np.testing.assert_allclose(table["toy.value"], table["toy.x"] ** 2, rtol=1e-12)
 
 
-@pytest.mark.xfail(strict=True, reason="the identity hashes distribution parameters as JSON "
-                   "text, so low = 0 and low = 0.0 (the same draws) are 'another sweep' and "
-                   "the folder is refused")
 def test_the_same_distribution_written_with_int_or_float_bounds_is_the_same_sweep(tmp_path):
     def sweep(low, high):
         return Sweep(toy_config(), out=tmp_path / "s", draws=3, seed=1, metrics=["toy.value"],
@@ -104,9 +96,6 @@ def test_the_same_distribution_written_with_int_or_float_bounds_is_the_same_swee
 
 
 # ---------------------------------------------------------------------- records and the table
-@pytest.mark.xfail(strict=True, reason="the table of a run is built from the in-memory "
-                   "records (tuples, NaN as they came), a later run's from their JSON on disk: "
-                   "the same records give different table.csv files")
 def test_the_table_of_a_run_equals_the_table_rebuilt_from_its_records(tmp_path):
     runner = _scenario(lambda toy: {"toy": {"pair": (toy["x"], 2.0), "value": toy["x"]}})
 
@@ -121,9 +110,6 @@ def test_the_table_of_a_run_equals_the_table_rebuilt_from_its_records(tmp_path):
     assert (tmp_path / "s" / "table.csv").read_text() == fresh
 
 
-@pytest.mark.xfail(strict=True, reason="a seed Sweep accepts (any non-negative int) above "
-                   "2**63 lands in the seed column and Parquet raises OverflowError after "
-                   "every task ran: no table, a traceback")
 def test_a_seed_the_sweep_accepts_does_not_break_the_table(tmp_path):
     seed = 2**64  # numpy.random.SeedSequence takes it
     try:
@@ -135,9 +121,6 @@ def test_a_seed_the_sweep_accepts_does_not_break_the_table(tmp_path):
     assert pd.read_csv(tmp_path / "s" / "table.csv")["status"].tolist() == ["ok"]
 
 
-@pytest.mark.xfail(strict=True, reason="a temporary manifest left by a kill during the first "
-                   "write makes the folder 'not a sweep folder' for ever, though the docs "
-                   "promise the same command resumes whatever stops the process")
 def test_a_run_killed_while_writing_the_manifest_can_be_run_again(tmp_path):
     out = tmp_path / "s"
     # the process dies at its first rename (the manifest's): what SIGKILL at that instant leaves
@@ -176,9 +159,6 @@ def _exit_at_two(toy):
     return {"toy": {"value": toy["x"] ** 2}}
 
 
-@pytest.mark.xfail(strict=True, reason="run_task catches Exception only: a draw that calls "
-                   "sys.exit ends the whole sweep (in process; on Dask it kills the worker "
-                   "until the task is lost) instead of being an error record")
 def test_a_draw_that_calls_sys_exit_is_an_error_record_and_the_sweep_goes_on(tmp_path):
     sweep = Sweep(toy_config(), out=tmp_path / "s", vary={"toy.x": [1.0, 2.0, 3.0]},
                   metrics=["toy.value"], runner=_scenario(_exit_at_two))
@@ -190,9 +170,6 @@ def test_a_draw_that_calls_sys_exit_is_an_error_record_and_the_sweep_goes_on(tmp
     assert table["toy.value"].tolist()[::2] == [1.0, 9.0]
 
 
-@pytest.mark.xfail(strict=True, reason="when the first task fails, the metric paths are only "
-                   "checked after every task ran: a misspelt path costs the whole sweep (and "
-                   "no table is written)")
 def test_a_misspelt_metric_costs_one_good_run_even_when_the_first_task_fails(tmp_path):
     calls = tmp_path / "calls.txt"
     config = toy_config(x=1, calls=str(calls))
@@ -210,15 +187,11 @@ def test_a_misspelt_metric_costs_one_good_run_even_when_the_first_task_fails(tmp
 
 
 # ---------------------------------------------------------------------- bad input up front
-@pytest.mark.xfail(strict=True, reason="a range with a huge n is not refused as bad input: "
-                   "NumPy's ValueError escapes (a traceback from the CLI, not exit 2)")
 def test_a_range_with_a_huge_count_is_refused_as_bad_input():
     with pytest.raises(InvalidInputError, match="toy.x"):
         parse_axis("toy.x", "0:1:100000000000000000000", toy_config())
 
 
-@pytest.mark.xfail(strict=True, reason="an integer key takes a range with fractions once hi "
-                   "is large: the tolerance grows with |hi|, so 500000000.5 is rounded")
 def test_an_integer_key_refuses_a_large_range_with_fractions():
     config = {"scenario": "toy", "toy": {"n": 3}}
     assert Fraction(0 + 1_000_000_001, 2).denominator == 2  # the middle point, exactly
@@ -226,9 +199,6 @@ def test_an_integer_key_refuses_a_large_range_with_fractions():
         parse_axis("toy.n", "0:1000000001:3", config)
 
 
-@pytest.mark.xfail(strict=True, reason="coerce_value compares exact types, so an axis given "
-                   "as a list of NumPy floats (float subclasses, e.g. list(np.linspace(...))) "
-                   "is refused as 'expected float', while the same ndarray is accepted")
 def test_an_axis_given_as_a_list_of_numpy_floats_is_accepted():
     values = list(np.linspace(0.5, 1.5, 3))
     assert all(isinstance(v, float) for v in values)  # np.float64 is a float
@@ -239,9 +209,6 @@ def test_an_axis_given_as_a_list_of_numpy_floats_is_accepted():
     {"distribution": "integers", "low": 0, "high": 1e300},
     {"distribution": "uniform", "low": -1e308, "high": 1e308}],
     ids=["integers-beyond-int64", "uniform-overflowing-range"])
-@pytest.mark.xfail(strict=True, reason="distributions NumPy cannot draw from pass "
-                   "parse_distribution; the draw raises ValueError/OverflowError, not "
-                   "InvalidInputError (a traceback from the CLI)")
 def test_distributions_numpy_cannot_draw_are_refused_as_bad_input(tmp_path, spec):
     key = "toy.n" if spec["distribution"] == "integers" else "toy.x"
     config = {"scenario": "toy", "toy": {"n": 3, "x": 1.0}}
@@ -250,8 +217,6 @@ def test_distributions_numpy_cannot_draw_are_refused_as_bad_input(tmp_path, spec
               runner=_scenario(lambda toy: {}))
 
 
-@pytest.mark.xfail(strict=True, reason="relative_normal is accepted on an integer key and "
-                   "puts a float there (uniform and normal on an integer key are refused)")
 def test_relative_normal_on_an_integer_key_keeps_it_an_integer_or_is_refused():
     config = {"scenario": "toy", "toy": {"n": 10}}
     try:
@@ -264,8 +229,6 @@ def test_relative_normal_on_an_integer_key_keeps_it_an_integer_or_is_refused():
 
 @pytest.mark.parametrize("address", ["tcp://127.0.0.1:notaport", "foo://127.0.0.1:9",
                                      "tcp://"])
-@pytest.mark.xfail(strict=True, reason="a malformed --scheduler address passes Placement "
-                   "(it only looks for '://'); Dask's ValueError escapes as a traceback")
 def test_a_malformed_scheduler_address_is_refused_as_bad_input(tmp_path, address):
     sweep = Sweep(toy_config(), out=tmp_path / "s", metrics=["toy.value"], runner=TOY)
     started = time.perf_counter()
@@ -274,8 +237,6 @@ def test_a_malformed_scheduler_address_is_refused_as_bad_input(tmp_path, address
     assert time.perf_counter() - started < 10
 
 
-@pytest.mark.xfail(strict=True, reason="the CLI exits 1 with a 48-line traceback for a "
-                   "malformed --scheduler address, not 2 with one line")
 def test_cli_malformed_scheduler_address_exits_2_with_one_line(tmp_path, capsys):
     code = main(["sweep", "benchmark-mismatch", "--set", "simulation.duration=4",
                  "--metric", "runs.cost33_C3.final_controller", "--out", str(tmp_path / "s"),
@@ -285,8 +246,6 @@ def test_cli_malformed_scheduler_address_exits_2_with_one_line(tmp_path, capsys)
 
 
 @pytest.mark.parametrize("timeout", [math.nan, -1.0], ids=["nan", "negative"])
-@pytest.mark.xfail(strict=True, reason="Placement does not check timeout_s: NaN or a negative "
-                   "connect timeout fails inside Dask with KeyError/ValueError")
 def test_a_connect_timeout_that_is_not_a_positive_number_is_refused(tmp_path, timeout):
     sweep = Sweep(toy_config(), out=tmp_path / "s", metrics=["toy.value"], runner=TOY)
     with pytest.raises(InvalidInputError, match="timeout"):
@@ -311,9 +270,6 @@ def fragile_cluster():
         yield cluster, client
 
 
-@pytest.mark.xfail(strict=True, reason="cluster._lost asks future.exception(timeout=0), which "
-                   "almost always times out: a task lost with its workers is taken for one that "
-                   "raised, and KilledWorker escapes from the sweep instead of TaskRun.lost")
 def test_a_task_killed_with_its_worker_is_recognised_as_lost(fragile_cluster):
     from distributed import wait
     from distributed.scheduler import KilledWorker
@@ -328,9 +284,6 @@ def test_a_task_killed_with_its_worker_is_recognised_as_lost(fragile_cluster):
     assert [_lost(future) for _ in range(20)] == [True] * 20
 
 
-@pytest.mark.xfail(strict=True, reason="RunContext.map ignores TaskRun.lost: a call lost with "
-                   "its worker leaves None in the results instead of raising (the Monte Carlo "
-                   "then fails on None, far from the cause)")
 def test_run_context_map_never_returns_a_hole_for_a_lost_task(monkeypatch):
     """``run_tasks`` reports a task lost more often than Dask retries in ``TaskRun.lost``,
     without calling ``on_result`` (its documented contract); stand in for a cluster that lost

@@ -24,11 +24,14 @@ from __future__ import annotations
 import logging
 import math
 import os
+import re
 import time
 from collections.abc import Callable, Hashable, Sequence
 from dataclasses import dataclass, field
 
 from .errors import InvalidInputError
+
+_ADDRESS = re.compile(r"^(tcp|tls|inproc|ucx|ws|wss)://[^\s/]+$")
 
 CONNECT_TIMEOUT_S = 10.0
 """How long ``scheduler=ADDRESS`` waits for the scheduler before the address is refused."""
@@ -44,8 +47,13 @@ class Placement:
     timeout_s: float = CONNECT_TIMEOUT_S
 
     def __post_init__(self):
+        timeout = self.timeout_s
+        if isinstance(timeout, bool) or not isinstance(timeout, int | float) or not (
+                math.isfinite(timeout) and timeout > 0):
+            raise InvalidInputError(f"the connect timeout must be a positive number of "
+                                    f"seconds, got {timeout!r}")
         if self.scheduler is not None:
-            if not isinstance(self.scheduler, str) or "://" not in self.scheduler:
+            if not isinstance(self.scheduler, str) or not _ADDRESS.match(self.scheduler):
                 raise InvalidInputError(
                     f"scheduler {self.scheduler!r}: expected an address like tcp://HOST:PORT")
             return
@@ -75,6 +83,10 @@ def default_workers() -> int:
         return max(1, os.cpu_count() or 1)
 
 
+class TasksLostError(RuntimeError):
+    """Tasks that Dask gave up on because the workers running them died too often."""
+
+
 @dataclass
 class TaskRun:
     """What happened to the tasks of one ``run_tasks`` call."""
@@ -83,6 +95,14 @@ class TaskRun:
     failed: int = 0
     lost: list = field(default_factory=list)
     wall_time_s: float = 0.0
+
+    def require_complete(self, what: str) -> None:
+        """TasksLostError naming the lost tasks, for callers that need every result."""
+        if self.lost:
+            raise TasksLostError(
+                f"{what}: {len(self.lost)} task(s) ({', '.join(map(str, self.lost[:5]))}) lost "
+                "with their workers more often than Dask retries; run again, or with "
+                "--workers 1")
 
 
 class _Meter:
@@ -130,7 +150,7 @@ def connect(placement: Placement, *, n_tasks: int | None = None):
         return Client(cluster), cluster
     try:
         client = Client(placement.scheduler, timeout=f"{placement.timeout_s}s")
-    except (OSError, TimeoutError) as exc:
+    except Exception as exc:  # refused, timed out, or an address Dask cannot parse
         raise InvalidInputError(
             f"scheduler {placement.scheduler}: unreachable within {placement.timeout_s:g} s "
             f"({type(exc).__name__}: {exc})") from exc
@@ -256,12 +276,14 @@ def _run_on(client, function, tasks, on_result, on_error, record: TaskRun, meter
 
 
 def _lost(future) -> bool:
-    """True when Dask gave the task up because workers died running it (KilledWorker), not
-    because the function raised."""
+    """True when Dask gave the (finished, erred) task up because workers died running it
+    (KilledWorker), not because the function raised."""
     from distributed.scheduler import KilledWorker
 
+    if future.status != "error":
+        return False
     try:
-        exc = future.exception(timeout=0)
+        exc = future.exception()
     except Exception:
         return False
     return isinstance(exc, KilledWorker)

@@ -37,11 +37,13 @@ class RunContext:
     def map(self, function: Callable, args: Sequence[tuple], label: str) -> list:
         """``[function(*a) for a in args]``, run where ``placement`` says (a Dask cluster for
         more than one worker), under one bar; ``function`` must be a module-level function.
-        An exception in any call propagates."""
+        An exception in any call propagates; so does the loss of a call with its workers
+        (``cluster.TasksLostError``): the list never has a hole."""
         results: list = [None] * len(args)
-        run_tasks(function, list(enumerate(args)), placement=self.placement,
-                  on_result=results.__setitem__, progress=not self.quiet,
-                  description=f"{self.name} {label}")
+        run = run_tasks(function, list(enumerate(args)), placement=self.placement,
+                        on_result=results.__setitem__, progress=not self.quiet,
+                        description=f"{self.name} {label}")
+        run.require_complete(f"{self.name} {label}")
         return results
 
     def each(self, items: Sequence, steps_per_item: int, simulate: Callable, label: str = ""):

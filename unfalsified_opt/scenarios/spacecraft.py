@@ -501,7 +501,8 @@ def monte_carlo(config: dict, draws: int, seed: int, *, solver=None, progress=No
     run_tasks(monte_carlo_draw,
               [(i, (config, float(shift), seed, i, solver)) for i, shift in enumerate(shifts)],
               placement=placement if placement is not None else Placement(),
-              on_result=finished, progress=not quiet, description="spacecraft Monte Carlo")
+              on_result=finished, progress=not quiet,
+              description="spacecraft Monte Carlo").require_complete("spacecraft Monte Carlo")
     last = np.array([r["last_switch_s"] for r in runs if r["last_switch_s"] is not None])
     return {
         "draws": len(runs), "seed": seed, "mode_uncertainty_range": [lo, hi],

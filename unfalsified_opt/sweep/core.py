@@ -23,6 +23,7 @@ from pathlib import Path
 from ..cluster import CONNECT_TIMEOUT_S, Placement, TaskRun, connect, default_workers, run_tasks
 from ..config import SWEEP_TABLE, apply_overrides, load_config, without_sweep
 from ..errors import InvalidInputError
+from ..outputs import jsonable
 from ..scenarios import scenario as registered_scenario
 from ..scenarios.base import RunContext, Scenario, common_summary, simulate_checked
 from .records import (
@@ -57,7 +58,9 @@ def run_task(scenario_id: str, config: dict, seed, solver, task_id: str,
             _keep(Path(keep_in) / task_id, summary, result)
         summary.pop("parameters")  # the task's configuration is the manifest's plus its values
         record.update(status="ok", error=None, summary=summary)
-    except Exception as exc:
+    except KeyboardInterrupt:
+        raise  # Ctrl-C stops the sweep; it is not this task's result
+    except BaseException as exc:  # SystemExit from a library too: a record, not the sweep's end
         record.update(status="error", error=f"{type(exc).__name__}: {exc}",
                       traceback=traceback.format_exc(), summary=None)
     record["wall_time_s"] = time.perf_counter() - started
@@ -91,6 +94,9 @@ class SweepOutcome:
     lost: list = field(default_factory=list)
     unreadable: list = field(default_factory=list)
     wall_time_s: float = 0.0
+
+
+FIXED_COLUMNS = ("task", "point", "variant", "draw", "seed", "status", "error", "wall_time_s")
 
 
 class Sweep:
@@ -131,8 +137,8 @@ class Sweep:
         self._scenario = runner if runner is not None else registered_scenario(self.scenario_id)
         if isinstance(draws, bool) or not isinstance(draws, int) or draws < 0:
             raise InvalidInputError(f"draws must be a non-negative integer, got {draws!r}")
-        if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-            raise InvalidInputError(f"seed must be a non-negative integer, got {seed!r}")
+        if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**63:
+            raise InvalidInputError(f"seed must be an integer in [0, 2⁶³), got {seed!r}")
         self.draws, self.seed, self.solver = draws, seed, solver
         if solver is not None:
             from ..solvers import get_backend
@@ -149,6 +155,11 @@ class Sweep:
         self.metrics = [_check_path_syntax(m) for m in metrics]
         if len(set(self.metrics)) != len(self.metrics):
             raise InvalidInputError("a metric is named twice")
+        taken = set(FIXED_COLUMNS) | set(vary) | {d.key for d in self.distributions}
+        clash = [m for m in self.metrics if m in taken]
+        if clash:
+            raise InvalidInputError(f"--metric {clash[0]}: the table already has a column of "
+                                    "that name")
         self.out = Path(out)
         self.retry_failed = retry_failed
         self.keep_runs = keep_runs
@@ -223,25 +234,19 @@ class Sweep:
         return table
 
     def _compute(self, todo, found, placement, client, store, outcome, progress) -> None:
-        """The missing tasks; the metric paths are checked on a finished summary before all
-        but (at most) the first of them start."""
-        checked = False
+        """The missing tasks. Without a finished summary to check the metric paths against,
+        tasks run one at a time until one gives a summary (a failing task gives none); the
+        paths are checked on it before the others start."""
         reference = next((r for t in self.tasks if (r := found.get(t.task_id)) is not None
                           and r.get("status") == "ok"), None)
-        if self.metrics and reference is None and todo:
+        while self.metrics and reference is None and todo:
             pilot, todo = todo[0], todo[1:]
             self._execute([pilot], placement, client, store, found, outcome, progress)
-            reference = found.get(pilot.task_id)
-            if reference is not None and reference.get("status") != "ok":
-                reference = None
+            record = found.get(pilot.task_id)
+            reference = record if record is not None and record.get("status") == "ok" else None
         if self.metrics and reference is not None:
             self.check_metrics(reference["summary"])
-            checked = True
         self._execute(todo, placement, client, store, found, outcome, progress)
-        if self.metrics and not checked:  # the pilot failed: check on any run that did not
-            reference = next((r for r in found.values() if r.get("status") == "ok"), None)
-            if reference is not None:
-                self.check_metrics(reference["summary"])
 
     def _execute(self, tasks: list[Task], placement, client, store: RecordStore,
                  found: dict, outcome: SweepOutcome, progress: bool) -> None:
@@ -253,7 +258,7 @@ class Sweep:
             record.update(point=task.values, variant=task.variant, draw=task.draw,
                           drawn=task.drawn, identity=self.identity)
             store.write(record)
-            found[record["task"]] = record
+            found[record["task"]] = jsonable(record)  # as a later run reads it from disk
             outcome.computed += 1
             outcome.failed += record["status"] != "ok"
 

@@ -17,6 +17,8 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
+import shutil
 from pathlib import Path
 
 from ..errors import InvalidInputError
@@ -27,6 +29,8 @@ MANIFEST = "sweep.json"
 RECORDS = "records"
 FORMAT = "unfalsified_opt sweep 1"
 OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "figures", "runs"}
+_TEMPORARY = re.compile(r"^\.(.+)\.(\d+)\.tmp$")
+"""``write_json_atomic``'s temporary files: ``.<name>.<pid>.tmp``."""
 """What a sweep folder may hold; another file means the folder is not (only) a sweep's."""
 
 
@@ -100,7 +104,9 @@ class RecordStore:
                     "another --out, or pass --allow-code-change to mix them in")
         else:
             if folder.is_dir():
-                foreign = sorted(p.name for p in folder.iterdir() if p.name not in OUTPUTS)
+                _remove_stale_temporaries(folder)
+                foreign = sorted(p.name for p in folder.iterdir() if p.name not in OUTPUTS
+                                 and not _TEMPORARY.match(p.name))
                 if foreign or (folder / RECORDS).exists():
                     raise InvalidInputError(
                         f"--out {folder}: not a sweep folder (it holds "
@@ -111,11 +117,13 @@ class RecordStore:
             except OSError as exc:
                 raise InvalidInputError(f"--out {folder}: cannot create it ({exc})") from exc
             write_json_atomic(path, manifest)
+        self.identity = manifest["identity"]
         self.records.mkdir(exist_ok=True)
+        _remove_stale_temporaries(self.records)
 
     def finished(self) -> tuple[dict[str, dict], list[str]]:
-        """The records on disk by task id, and the names of files that are not valid records
-        (left out: their tasks count as not done)."""
+        """The records on disk by task id, and the names of files that are not valid records of
+        this sweep (left out: their tasks count as not done and are recomputed)."""
         found, bad = {}, []
         for path in sorted(self.records.glob("*.json")):
             try:
@@ -123,7 +131,8 @@ class RecordStore:
             except (OSError, ValueError):
                 bad.append(path.name)
                 continue
-            if not isinstance(record, dict) or record.get("task") != path.stem:
+            if not isinstance(record, dict) or record.get("task") != path.stem or record.get(
+                    "identity") != self.identity:
                 bad.append(path.name)
                 continue
             found[path.stem] = record
@@ -131,6 +140,28 @@ class RecordStore:
 
     def write(self, record: dict) -> None:
         write_json_atomic(self.records / f"{record['task']}.json", record)
+
+
+def _remove_stale_temporaries(folder: Path) -> None:
+    """Delete the temporary files of writers that are no longer running (a kill mid-write)."""
+    for path in folder.iterdir():
+        match = _TEMPORARY.match(path.name)
+        if match is None or _alive(int(match.group(2))):
+            continue
+        if path.is_dir():
+            shutil.rmtree(path, ignore_errors=True)
+        else:
+            path.unlink(missing_ok=True)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True
+    return True
 
 
 def describe(manifest: dict) -> str:

@@ -45,6 +45,11 @@ DISTRIBUTIONS = {
 }
 """distribution name → its parameters (all required, no others)."""
 
+MAX_AXIS_POINTS = 1_000_000
+"""Values one range may give: more is a typo, not a sweep."""
+
+INT64 = 2**63 - 1
+
 
 @dataclass(frozen=True)
 class Axis:
@@ -103,6 +108,7 @@ def parse_axis(key: str, spec, config: dict) -> Axis:
         values = _parse_text(key, spec.strip(), current)
     elif isinstance(spec, list | tuple | np.ndarray):
         values = list(spec.tolist() if isinstance(spec, np.ndarray) else spec)
+        values = [v.item() if isinstance(v, np.generic) else v for v in values]
     else:
         raise InvalidInputError(f"--vary {key}: expected a list of values or 'lo:hi:n', got "
                                 f"{spec!r}")
@@ -147,6 +153,8 @@ def _parse_range(key: str, text: str, current) -> list:
         raise InvalidInputError(f"{what}: lo and hi must be finite")
     if n < 1 or str(n) != parts[2].strip():
         raise InvalidInputError(f"{what}: n must be a positive integer")
+    if n > MAX_AXIS_POINTS:
+        raise InvalidInputError(f"{what}: n = {n} is more than {MAX_AXIS_POINTS:,} values")
     if n > 1 and lo == hi:
         raise InvalidInputError(f"{what}: lo = hi gives the same value {n} times")
     if isinstance(current, bool) or not isinstance(current, int | float):
@@ -154,23 +162,47 @@ def _parse_range(key: str, text: str, current) -> list:
     log = len(parts) == 4 and parts[3] == "log"
     if log and not (lo > 0 and hi > 0):
         raise InvalidInputError(f"{what}: a log range needs lo > 0 and hi > 0")
+    if isinstance(current, int):
+        return _integer_range(what, key, lo, hi, n, log)
     values = np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
     if n > 1:
         values[0], values[-1] = lo, hi  # the ends exactly as written
-    if isinstance(current, int):
-        rounded = np.round(values)
-        if not np.allclose(values, rounded, rtol=0, atol=1e-9 * max(1.0, abs(hi))):
-            raise InvalidInputError(
-                f"{what}: {key} is an integer, and this range gives "
-                f"{', '.join(f'{v:g}' for v in values)}")
-        return [int(v) for v in rounded]
     return [float(v) for v in values]
+
+
+def _integer_range(what: str, key: str, lo: float, hi: float, n: int, log: bool) -> list[int]:
+    """An integer key's range, exactly: integer ends and, linear, a step that divides their
+    difference (no rounding of 500000000.5); geometric ranges must land on integers too."""
+    from fractions import Fraction
+
+    if not (lo.is_integer() and hi.is_integer()) or max(abs(lo), abs(hi)) > INT64:
+        raise InvalidInputError(f"{what}: {key} is an integer; lo and hi must be integers")
+    a, b = int(lo), int(hi)
+    if log:
+        values = np.geomspace(lo, hi, n)
+        rounded = [round(v) for v in values]
+        if any(abs(v - r) > 1e-9 * max(1.0, abs(r)) for v, r in zip(values, rounded,
+                                                                      strict=True)):
+            raise InvalidInputError(f"{what}: {key} is an integer, and this range gives "
+                                    f"{', '.join(f'{v:g}' for v in values)}")
+        return [a, *rounded[1:-1], b] if n > 1 else [a]
+    if n == 1:
+        return [a]
+    step = Fraction(b - a, n - 1)
+    if step.denominator != 1:
+        raise InvalidInputError(f"{what}: {key} is an integer, and a step of {float(step):g} "
+                                "gives fractions")
+    return [a + i * int(step) for i in range(n)]
 
 
 def parse_distribution(key: str, spec, config: dict) -> Distribution:
     """One entry of a ``[sweep]`` table (InvalidInputError naming the key and the problem)."""
-    check_known(key, config_keys(config), "key in [sweep]")
     where = f"[sweep] {key}"
+    if key not in config_keys(config) and isinstance(spec, dict) and "distribution" not in spec:
+        raise InvalidInputError(
+            f"{where}: not a configuration key; a dotted key must be quoted in TOML "
+            f'("section.key" = {{ distribution = ... }}), or it is read as nested tables')
+    check_known(key, config_keys(config), "key in [sweep]")
     if not isinstance(spec, dict) or "distribution" not in spec:
         raise InvalidInputError(
             f"{where}: expected {{ distribution = NAME, ... }} with NAME one of "
@@ -196,13 +228,16 @@ def parse_distribution(key: str, spec, config: dict) -> Distribution:
             if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
                 raise InvalidInputError(f"{where}: {name} = {v!r} is not a finite number")
         _check_parameters(where, kind, given, current)
+        # one spelling per value, so that low = 0 and low = 0.0 are the same sweep
+        given = {k: int(v) if kind == "integers" else float(v) for k, v in given.items()}
     return Distribution(key, kind, given)
 
 
 def _check_parameters(where: str, kind: str, p: dict, current) -> None:
-    numeric = not isinstance(current, bool) and isinstance(current, int | float)
     if kind in ("uniform", "loguniform", "integers") and not p["low"] <= p["high"]:
         raise InvalidInputError(f"{where}: low = {p['low']} > high = {p['high']}")
+    if kind == "uniform" and not math.isfinite(float(p["high"]) - float(p["low"])):
+        raise InvalidInputError(f"{where}: high − low overflows a float")
     if kind == "loguniform" and not p["low"] > 0:
         raise InvalidInputError(f"{where}: loguniform needs low > 0")
     if kind in ("normal", "relative_normal") and not p["std"] >= 0:
@@ -213,12 +248,14 @@ def _check_parameters(where: str, kind: str, p: dict, current) -> None:
                                     f"{current!r}")
         if not (float(p["low"]).is_integer() and float(p["high"]).is_integer()):
             raise InvalidInputError(f"{where}: integers needs integer low and high")
+        if max(abs(p["low"]), abs(p["high"])) >= INT64:
+            raise InvalidInputError(f"{where}: integers needs low and high within ±2⁶³")
     elif kind == "relative_normal":
-        ok = numeric or (isinstance(current, list) and current and all(
-            isinstance(c, int | float) and not isinstance(c, bool) for c in current))
+        ok = isinstance(current, float) or (isinstance(current, list) and current and all(
+            isinstance(c, float) for c in current))
         if not ok:
-            raise InvalidInputError(f"{where}: relative_normal scales a number or a list of "
-                                    f"numbers, not {current!r}")
+            raise InvalidInputError(f"{where}: relative_normal scales a real number or a list "
+                                    f"of real numbers, not {current!r}")
     elif not isinstance(current, float):
         raise InvalidInputError(f"{where}: {kind} draws a real number, but the key holds "
                                 f"{current!r}")
@@ -284,7 +321,8 @@ def identity(scenario: str, config: dict, axes: list[Axis], distributions: list[
     """A digest of everything that decides a task's result except the number of draws (a sweep
     re-run with more draws extends the same records)."""
     document = {"scenario": scenario, "config": config, "seed": seed, "solver": solver,
-                "variants": variants or {},
+                # in order: task ids number the variants as given
+                "variants": [[label, list(o)] for label, o in (variants or {}).items()],
                 "axes": [[a.key, list(a.values)] for a in axes],
                 "distributions": [[d.key, d.kind, d.parameters] for d in distributions]}
     text = json.dumps(document, sort_keys=True, separators=(",", ":"))
