@@ -370,3 +370,14 @@ def test_records_of_other_code_are_not_mixed_in_unless_asked(tmp_path):
     sweep = toy_sweep(tmp_path, x=1.0, draws=2)
     sweep.allow_code_change = True
     assert sweep.run(workers=1).attrs["outcome"].reused == 2
+
+
+def test_a_second_sweep_process_on_the_same_folder_is_refused_while_one_runs(tmp_path):
+    from unfalsified_opt.sweep.records import RecordStore
+
+    sweep = toy_sweep(tmp_path, x=1.0, draws=2)
+    with RecordStore(sweep.out, sweep.manifest()).lock():  # as if another process ran it
+        running = f"a sweep is running on it \\(pid {os.getpid()}"
+        with pytest.raises(InvalidInputError, match=running):
+            toy_sweep(tmp_path, x=1.0, draws=2).run(workers=1)
+    assert (sweep.run(workers=1)["status"] == "ok").all()  # free again afterwards

@@ -203,6 +203,11 @@ class Sweep:
             workers=default_workers() if workers is None else workers)
         started = time.perf_counter()
         store = RecordStore(self.out, self.manifest(), allow_code_change=self.allow_code_change)
+        with store.lock():
+            return self._run_locked(store, placement, started, progress, plot)
+
+    def _run_locked(self, store: RecordStore, placement: Placement, started: float,
+                    progress: bool, plot: bool):
         found, unreadable = store.finished()
         outcome = SweepOutcome(unreadable=unreadable)
         todo = [t for t in self.tasks if t.task_id not in found or (

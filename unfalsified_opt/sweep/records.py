@@ -28,7 +28,9 @@ MISSING = object()
 MANIFEST = "sweep.json"
 RECORDS = "records"
 FORMAT = "unfalsified_opt sweep 1"
-OUTPUTS = {MANIFEST, RECORDS, "table.parquet", "table.csv", "summary.json", "figures", "runs"}
+LOCK = "sweep.lock"
+OUTPUTS = {MANIFEST, RECORDS, LOCK, "table.parquet", "table.csv", "summary.json", "figures",
+           "runs"}
 _TEMPORARY = re.compile(r"^\.(.+)\.(\d+)\.tmp$")
 """``write_json_atomic``'s temporary files: ``.<name>.<pid>.tmp``."""
 """What a sweep folder may hold; another file means the folder is not (only) a sweep's."""
@@ -120,6 +122,39 @@ class RecordStore:
         self.identity = manifest["identity"]
         self.records.mkdir(exist_ok=True)
         _remove_stale_temporaries(self.records)
+
+    def lock(self):
+        """Hold the folder for one run: a second process running a sweep on the same folder at
+        the same time is refused (it would compute the same tasks and race on the files)."""
+        import contextlib
+
+        try:
+            import fcntl
+        except ImportError:  # not POSIX: no lock
+            return contextlib.nullcontext()
+        handle = open(self.folder / LOCK, "a+", encoding="utf-8")  # noqa: SIM115
+        try:
+            fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except OSError:
+            handle.seek(0)
+            holder = handle.read().strip() or "another process"
+            handle.close()
+            raise InvalidInputError(f"--out {self.folder}: a sweep is running on it ({holder}); "
+                                    "wait for it or use another --out") from None
+        handle.seek(0)
+        handle.truncate()
+        handle.write(f"pid {os.getpid()}\n")
+        handle.flush()
+
+        @contextlib.contextmanager
+        def held():
+            try:
+                yield
+            finally:
+                fcntl.flock(handle, fcntl.LOCK_UN)
+                handle.close()
+
+        return held()
 
     def finished(self) -> tuple[dict[str, dict], list[str]]:
         """The records on disk by task id, and the names of files that are not valid records of
