@@ -130,6 +130,9 @@ class _Geometry:
                 bool(self._plus_modified[rows].any()))
 
 
+INEXACT = 1e-3
+"""Gap target of a nonconvex step, relative to the last gain of the procedure (see
+``_deepest_from``)."""
 EXTRAPOLATE_MIN, EXTRAPOLATE_MAX = 0.05, 0.95
 """Ratios of successive gains of the convex–concave procedure between which a jump along the
 last step is tried (see ``_deepest_from``)."""
@@ -174,9 +177,16 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
             z0 = np.append(np.zeros(n), s0)
             # t₀ centres the start along s: there ∂/∂s of the barrier, Σ 1/(−rᵢ − s₀), equals t
             t0 = float(np.sum(1.0 / (-r - s0)))
+            # While the procedure still gains much per step, a subproblem solved to a gap
+            # of INEXACT times the last gain moves about as far as an exact one; the exact
+            # all-row slack decides progress either way, and near the end (small gains) the
+            # target is REL_TOL again. A convex problem (one pass) is always solved exactly.
+            gap_tol = REL_TOL * spread
+            if modified and np.isfinite(gain):
+                gap_tol = max(gap_tol, INEXACT * gain)
             started = time.perf_counter()
             out = _barrier.solve(c, None, P, q, r, np.ones(r.shape[0]), geo.lo - x, geo.hi - x,
-                                 z0, gap_tol=REL_TOL * spread, gap_rel=REL_TOL, t0=t0,
+                                 z0, gap_tol=gap_tol, gap_rel=REL_TOL, t0=t0,
                                  warm=None if warm is None
                                  else _warm_start(n, r, ws, warm, gain, spread))
             # the next subproblem starts from this one's multipliers (primal–dual answers)
@@ -188,7 +198,8 @@ def _deepest_from(geo: _Geometry, x0, hint, stats: _Stats, tol):
             s_ws = float(out.z[n])
             vals_new = geo.values(x_new)
             short = -vals_new < s_ws - max(tol * 1e-3, 4.0 * out.gap)
-            fresh = np.setdiff1d(np.flatnonzero(short), ws, assume_unique=True)
+            short[ws] = False  # a mask, not setdiff1d: at 50,000 rows most may be short
+            fresh = np.flatnonzero(short)
             if fresh.size == 0:
                 break
             if fresh.size > MAX_ADD:
@@ -302,10 +313,10 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
                                              tol)
         slack = -float(np.max(vals))
         if best is None or slack > best[1]:
-            best = (x, slack, ws)
+            best = (x, slack, ws, vals)
         if slack >= 0 or optimal:
             break  # a point inside, or the global answer of a convex problem
-    x, slack, ws = best
+    x, slack, ws, vals = best
     theta = S.from_coordinates(x)
     common = dict(solver=name, solve_time=stats.solve_time, iterations=stats.iterations,
                   n_solves=stats.n_solves)
@@ -315,7 +326,7 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
             if nonconvex else ""
         return Solution(Status.OPTIMAL, theta, slack, "slack", certified=True,
                         max_violation=check.max_violation,
-                        working_set=trim(ws, -geo.values(x)),
+                        working_set=trim(ws, -vals),
                         total_time=time.perf_counter() - started, message=message, **common)
     proof = _emptiness_proof(S, ws)
     if proof is not None:
