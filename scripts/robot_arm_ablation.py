@@ -20,10 +20,11 @@ histories under perturbations far below any physical tolerance, so a single run 
 reproducible number there; the spread is.
 
 Both sweeps keep their records under ``--sweep-dir`` (default runs/robot-arm-ablation/), each in
-a folder named by a digest of the sweep and of the sources of the installed package (and the
-versions of its dependencies): a re-run resumes what an interrupted one left, a larger
+a folder named by a digest of the sources of the installed package (and the versions of its
+dependencies) and of the sweep: a re-run resumes what an interrupted one left, a larger
 ``--spread`` computes only the new draws, and code that changed starts a new folder instead of
-reusing runs of other code (the sweep's own identity does not cover the code).
+reusing runs of other code (the sweep's own identity does not cover the code). Once the page is
+written the folders of other sources are removed (``--keep-stale`` keeps them).
 """
 
 from __future__ import annotations
@@ -34,6 +35,8 @@ import hashlib
 import itertools
 import json
 import math
+import re
+import shutil
 import subprocess
 import sys
 import time
@@ -73,6 +76,8 @@ UNFALSIFIED = 'run.controllers=["unfalsified"]'
 SPREAD = 5
 PERTURBATION = 1e-6
 SWEEP_DIR = Path("runs/robot-arm-ablation")
+FOLDER = re.compile(r"(?P<kind>nominal|spread)-(?P<code>[0-9a-f]{12})-[0-9a-f]{12}")
+"""A sweep folder of this script: its kind, the sources' digest, the sweep's identity."""
 
 EXPLANATION = """\
 ## Reproducibility
@@ -143,21 +148,26 @@ def _code_version() -> str:
     return f"commit {commit}" + (" with uncommitted changes" if dirty else "")
 
 
-def _sources_digest() -> str:
-    """A digest of the package's sources and the dependencies' versions: what decides a run
-    besides the configuration, which the sweep's identity already covers. Content, not git, so
-    uncommitted edits count too."""
-    package = Path(unfalsified_opt.__file__).resolve().parent
+def _sources_digest(package: Path | None = None) -> str:
+    """A digest of the package's sources (``package``: the installed unfalsified_opt), of the
+    scenario files beside it and of the dependencies' versions: what decides a run besides the
+    configuration, which the sweep's identity already covers. Content, not git, so uncommitted
+    edits count too. It covers at least what the sweep engine's own check of the code reads, so
+    a folder this names is never one the engine refuses as other code's."""
+    package = package or Path(unfalsified_opt.__file__).resolve().parent
     digest = hashlib.sha256(json.dumps(versions(), sort_keys=True).encode("utf-8"))
-    for path in sorted(p for p in package.rglob("*") if p.is_file()
-                       and p.suffix in (".py", ".toml") and "__pycache__" not in p.parts):
-        digest.update(path.relative_to(package).as_posix().encode("utf-8") + b"\0")
+    files = [p for p in package.rglob("*") if p.is_file() and p.suffix in (".py", ".toml")
+             and "__pycache__" not in p.parts] + sorted(
+        (package.parent / "scenarios").glob("*.toml"))
+    for path in sorted(files):
+        digest.update(path.relative_to(package.parent).as_posix().encode("utf-8") + b"\0")
         digest.update(path.read_bytes() + b"\0")
     return digest.hexdigest()
 
 
-def _sweep(kind: str, base: dict, variants: dict, draws: int, args) -> Sweep:
-    """The sweep of ``kind`` (nominal or spread) in its folder under --sweep-dir."""
+def _sweep(kind: str, base: dict, variants: dict, draws: int, args, code: str) -> Sweep:
+    """The sweep of ``kind`` (nominal or spread) in its folder under --sweep-dir, named by
+    ``code`` (the sources' digest) and the sweep's identity."""
     distributions = {"plant.q0": {"distribution": "relative_normal",
                                   "std": args.perturbation}} if draws else {}
     seed = args.seed if draws else 0  # the nominal runs draw nothing: one folder for any seed
@@ -167,8 +177,20 @@ def _sweep(kind: str, base: dict, variants: dict, draws: int, args) -> Sweep:
                      distributions=distributions, solver=args.solver, keep_runs=True)
 
     # Constructing a Sweep touches no file: the first gives the identity that names the folder.
-    key = hashlib.sha256((make(args.sweep_dir).identity + _sources_digest()).encode("utf-8"))
-    return make(args.sweep_dir / f"{kind}-{key.hexdigest()[:12]}")
+    key = hashlib.sha256(make(args.sweep_dir).identity.encode("utf-8")).hexdigest()
+    return make(args.sweep_dir / f"{kind}-{code[:12]}-{key[:12]}")
+
+
+def _prune(sweep_dir: Path, code: str) -> list[str]:
+    """Remove this script's sweep folders that other sources wrote (they cannot be reused,
+    and each holds ≈ 80 MB of kept runs); returns their names."""
+    removed = []
+    for folder in sorted(sweep_dir.iterdir()):
+        named = FOLDER.fullmatch(folder.name)
+        if named and named["code"] != code[:12] and (folder / "sweep.json").is_file():
+            shutil.rmtree(folder)
+            removed.append(folder.name)
+    return removed
 
 
 def _run(sweep: Sweep, kind: str, workers: int, outcomes: dict) -> dict:
@@ -304,6 +326,9 @@ def _arguments(argv: list[str] | None) -> argparse.Namespace:
                         help="Dask worker processes (1: this process; default: the cores)")
     parser.add_argument("--sweep-dir", type=Path, default=SWEEP_DIR,
                         help=f"where the sweeps keep their records (default {SWEEP_DIR}/)")
+    parser.add_argument("--keep-stale", action="store_true",
+                        help="keep the sweep folders of other sources (removed by default "
+                             "once the page is written)")
     args = parser.parse_args(argv)
     if args.spread < 0 or not (math.isfinite(args.perturbation) and args.perturbation > 0):
         parser.error("--spread must be ≥ 0 and --perturbation a positive number")
@@ -341,9 +366,10 @@ def main(argv: list[str] | None = None) -> dict:
     if len(variants) != len(rows):
         raise SystemExit("two rows of the ablation have the same label")
     try:
-        sweeps = {"nominal": _sweep("nominal", base, variants, 0, args)}
+        code = _sources_digest()
+        sweeps = {"nominal": _sweep("nominal", base, variants, 0, args, code)}
         if args.spread:
-            sweeps["spread"] = _sweep("spread", base, variants, args.spread, args)
+            sweeps["spread"] = _sweep("spread", base, variants, args.spread, args, code)
         print(f"{len(variants)} rows on {args.workers} worker(s), records under "
               f"{args.sweep_dir}/", flush=True)
         nominal = _run(sweeps["nominal"], "nominal", args.workers, outcomes)
@@ -379,9 +405,9 @@ def main(argv: list[str] | None = None) -> dict:
                   "sample) differs from the nominal one, from the earliest such time. "
                   "Perturbed run k starts from q(0)·(1 + ε z) with z ~ N(0, I) drawn from "
                   "`SeedSequence(seed, spawn_key=(k, 0))`, the sweep engine's "
-                  "`relative_normal` draws (the same for every row); the tables generated "
-                  "from the code of 520ad35 and before drew z from "
-                  "`numpy.random.default_rng(seed)`, so their perturbed runs are other runs.",
+                  "`relative_normal` draws (the same for every row). Up to the page generated "
+                  "from the code of 520ad35, z came from `numpy.random.default_rng(seed)`, so "
+                  "the ranges of earlier versions of this page are over other perturbed runs.",
                   "", _changed_sentence(ablation + margins, args.spread), ""]
         lines += _table("configuration", columns, [(label, c[1]) for label, c in ablation])
         lines += [""]
@@ -390,6 +416,9 @@ def main(argv: list[str] | None = None) -> dict:
     args.out.write_text("\n".join(lines) + "\n", encoding="utf-8")
     print(f"wrote {args.out} in {time.perf_counter() - started:.0f} s on {args.workers} "
           "worker(s)")
+    if not args.keep_stale:
+        for name in _prune(args.sweep_dir, code):
+            print(f"removed {args.sweep_dir / name} (runs of other sources)")
     return outcomes
 
 

@@ -21,15 +21,22 @@ SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "robot_arm_ablation.p
 SHORT = ["simulation.duration=0.3"]
 
 
-@pytest.fixture()
-def ablation(monkeypatch):
+def _load():
     spec = importlib.util.spec_from_file_location("robot_arm_ablation", SCRIPT)
     module = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture()
+def ablation(monkeypatch):
+    module = _load()
     short = apply_overrides(load_config("robot-arm"), SHORT)
     monkeypatch.setattr(module, "load_config", lambda name: short)
     monkeypatch.setattr(module, "ABLATION", module.ABLATION[1:2])
     monkeypatch.setattr(module, "MARGINS", [])
+    # fixed: the package's sources may be edited while the tests run (its own test is below)
+    monkeypatch.setattr(module, "_sources_digest", lambda: "f" * 64)
     return module
 
 
@@ -94,13 +101,40 @@ def test_a_rerun_on_the_same_sweep_dir_computes_nothing(ablation, tmp_path):
 
 
 def test_changed_code_does_not_reuse_the_records_of_other_code(ablation, monkeypatch, tmp_path):
-    _, outcomes = _generate(ablation, tmp_path, "--spread", "0")
-    before = sorted(p.name for p in (tmp_path / "sweeps").iterdir())
-    monkeypatch.setattr(ablation, "_sources_digest", lambda: "other sources")
-    _, outcomes = _generate(ablation, tmp_path, "--spread", "0")
+    _generate(ablation, tmp_path, "--spread", "0")
+    before = {p.name for p in (tmp_path / "sweeps").iterdir()}
+    monkeypatch.setattr(ablation, "_sources_digest", lambda: "0123456789ab" * 4)
+    _, outcomes = _generate(ablation, tmp_path, "--spread", "0", "--keep-stale")
     assert outcomes["nominal"].computed == 2 and outcomes["nominal"].reused == 0
-    after = sorted(p.name for p in (tmp_path / "sweeps").iterdir())
-    assert len(after) == 2 and set(before) < set(after)
+    kept = {p.name for p in (tmp_path / "sweeps").iterdir()}
+    assert len(kept) == 2 and before < kept
+    # without --keep-stale the other sources' folder goes once the page is written
+    _, outcomes = _generate(ablation, tmp_path, "--spread", "0")
+    assert outcomes["nominal"].computed == 0
+    assert {p.name for p in (tmp_path / "sweeps").iterdir()} == kept - before
+
+
+def test_the_sources_digest_follows_the_contents_of_the_code(tmp_path):
+    digest = _load()._sources_digest
+    package = tmp_path / "pkg"
+    (package / "sub").mkdir(parents=True)
+    (package / "sub" / "a.py").write_text("x = 1\n")
+    (package / "b.toml").write_text("y = 2\n")
+    first = digest(package)
+    (package / "__pycache__").mkdir()
+    (package / "__pycache__" / "a.cpython-311.pyc").write_bytes(b"compiled")
+    (package / "notes.txt").write_text("not code")
+    assert digest(package) == first
+    (package / "sub" / "a.py").write_text("x = 2\n")
+    assert digest(package) != first
+    (package / "sub" / "a.py").write_text("x = 1\n")
+    assert digest(package) == first
+    (package / "sub" / "a.py").rename(package / "a.py")  # the same text elsewhere
+    moved = digest(package)
+    assert moved != first
+    (tmp_path / "scenarios").mkdir()  # the scenario files beside the package count too
+    (tmp_path / "scenarios" / "arm.toml").write_text("scenario = 'arm'\n")
+    assert digest(package) != moved
 
 
 def test_another_perturbation_is_another_sweep_and_the_nominal_is_shared(ablation, tmp_path):
