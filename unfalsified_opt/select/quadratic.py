@@ -95,7 +95,7 @@ class _Geometry:
 
     def values(self, x):
         phi = np.append(x, 1.0)
-        return self.flat @ np.outer(phi, phi).ravel()
+        return self.S._rowdot(self.flat, np.outer(phi, phi).ravel())
 
     def interior(self, x):
         margin = INTERIOR * (self.hi - self.lo)

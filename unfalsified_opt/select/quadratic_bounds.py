@@ -325,7 +325,7 @@ def _outer_box(lo, hi, centre, diag, rho, eps_rows):
             np.minimum(hi, np.min(centre + half + pad, axis=0)))
 
 
-def _upper_on_box_flat(flat, convex, lo, hi):
+def _upper_on_box_flat(flat, convex, lo, hi, rowdot):
     """``upper_on_box`` for rows given flat ((n+1)² entries each) with their convexity known
     (linear, convex and degenerate rows: the class stored with the row, so no eigenvalues
     here): the same interval bound, and the vertex maximum for convex rows, both as one
@@ -339,13 +339,15 @@ def _upper_on_box_flat(flat, convex, lo, hi):
     prod_lo = corners.min(axis=0)
     square_lo = np.where((lo1 <= 0) & (hi1 >= 0), 0.0, np.minimum(lo1**2, hi1**2))
     prod_lo[np.arange(k), np.arange(k)] = square_lo
-    bound = np.maximum(flat, 0.0) @ prod_hi.ravel() + np.minimum(flat, 0.0) @ prod_lo.ravel()
+    bound = rowdot(np.maximum(flat, 0.0), prod_hi.ravel()) \
+        + rowdot(np.minimum(flat, 0.0), prod_lo.ravel())
     if n <= 10 and convex.any():
         vertices = np.array(np.meshgrid(*[(lo[j], hi[j]) for j in range(n)],
                                         indexing="ij")).reshape(n, -1).T
         phi = np.hstack([vertices, np.ones((vertices.shape[0], 1))])
         outer = (phi[:, :, None] * phi[:, None, :]).reshape(phi.shape[0], -1)
-        at_vertices = (flat[convex] @ outer.T).max(axis=1)
+        rows = flat[convex]
+        at_vertices = np.max([rowdot(rows, vertex) for vertex in outer], axis=0)
         bound[convex] = np.minimum(bound[convex], at_vertices)
     scale = np.abs(flat).sum(axis=1) * max(1.0, float(np.max(np.abs(np.r_[lo, hi]))))**2
     return bound + 16.0 * np.finfo(float).eps * scale
@@ -406,7 +408,7 @@ def prune_box(S, *, tol=1e-8) -> int:
         index = np.flatnonzero(candidate)
         # linear and strictly convex rows peak at a vertex; "degenerate" ones may carry an
         # eigenvalue of −kind_tol, so they get the interval bound only
-        bound = _upper_on_box_flat(flat[index], kind[index] <= 1, b_lo, b_hi)
+        bound = _upper_on_box_flat(flat[index], kind[index] <= 1, b_lo, b_hi, S._rowdot)
         dropped[index[bound < -margin]] = True
     count = int(np.count_nonzero(dropped))
     if count:

@@ -72,6 +72,9 @@ _FORMAT = "unfalsified_opt.QuadraticSet"
 _FORMAT_VERSION = 2
 """Version 2 stores the origin; version-1 files (origin 0) still load."""
 
+ROWDOT_MULTIPLY_ADDS = 2**17
+"""Multiply-adds per block of an all-row product (``QuadraticSet._rowdot``)."""
+
 _EPS = np.finfo(float).eps
 _SAFE_LOW, _SAFE_HIGH = 2.0**-500, 2.0**500
 
@@ -474,6 +477,22 @@ class QuadraticSet(BoxPrior):
     def _lift(self, theta: np.ndarray) -> np.ndarray:
         return np.append((theta - self._origin) / self._scale, 1.0)
 
+    @staticmethod
+    def _rowdot(flat: np.ndarray, vec: np.ndarray) -> np.ndarray:
+        """flat @ vec in blocks of ROWDOT_BLOCK rows. One product over more than about 2¹⁸
+        multiply-adds goes to OpenBLAS's threaded path, which on 2 cores shared with other
+        work measured 24 ms at 57,000 rows (n = 2) against 0.22 ms in blocks: every all-row
+        check (values, certify, contains) and every selection round pays it. Blocks of the
+        same rows give the same kernel per row whatever the set's size."""
+        m = flat.shape[0]
+        block = max(1024, ROWDOT_MULTIPLY_ADDS // max(flat.shape[1], 1))
+        if m <= block:
+            return flat @ vec
+        out = np.empty(m)
+        for start in range(0, m, block):
+            np.matmul(flat[start:start + block], vec, out=out[start:start + block])
+        return out
+
     def _flat(self) -> np.ndarray:
         Q = self._rows.live("Q")
         return Q.reshape(Q.shape[0], (self._n + 1) ** 2)
@@ -482,7 +501,7 @@ class QuadraticSet(BoxPrior):
         """Normalised value φ̃ᵀQ̂ᵢφ̃ of every stored row at θ (≤ 0 satisfied). O(n² m)."""
         theta = theta_vector(theta, self._n)
         phi = self._lift(theta)
-        return self._flat() @ np.outer(phi, phi).ravel()
+        return self._rowdot(self._flat(), np.outer(phi, phi).ravel())
 
     def worst_violation(self, theta, start: int = 0) -> tuple[float, int]:
         """Largest normalised value among rows ``start:`` and its row; (−inf, −1) if none.
@@ -498,7 +517,7 @@ class QuadraticSet(BoxPrior):
             return -np.inf, -1
         phi = self._lift(point(theta, self._n))
         Q = self._rows.live("Q")[start:]
-        v = Q.reshape(Q.shape[0], -1) @ np.outer(phi, phi).ravel()
+        v = self._rowdot(Q.reshape(Q.shape[0], -1), np.outer(phi, phi).ravel())
         i = int(np.argmax(v))  # np.argmax returns the first NaN, if any
         return float(v[i]), int(start) + i
 
@@ -549,7 +568,7 @@ class QuadraticSet(BoxPrior):
         if theta.shape != (self._n,):
             raise InvalidInputError(f"theta must have length {self._n}, got shape {theta.shape}")
         phi = self._lift(theta)
-        v = self._flat() @ np.outer(phi, phi).ravel()
+        v = self._rowdot(self._flat(), np.outer(phi, phi).ravel())
         row_bound = np.max(v, initial=-np.inf) + self.rounding_bound(theta)
         # the box sides are compared in θ itself: a difference and a division, each exactly
         # signed and at most one rounding off
