@@ -241,7 +241,12 @@ def prune(S, *, solver=None, tol=1e-8) -> int:
     if m == p:
         return 0
     stamps = np.where(np.isnan(S.rows().t), np.inf, S.rows().t)
-    relaxed = _relaxed_copy(S, tol)
+    # contains(θ, tol′) compares *computed* values: the exact value of a row it accepts may
+    # exceed tol′ by the rounding bound r(θ) ≤ r on the relaxed box, so the proof rows are
+    # relaxed by tol + r, and a dropped row must be below −r on the proven box (its computed
+    # value then stays negative there); ``prune_box`` argues the same way
+    lo_x, hi_x = S.to_coordinates(S.lower) - tol, S.to_coordinates(S.upper) + tol
+    relaxed = _relaxed_copy(S, tol, tol + _rounding_on_box(S.n, lo_x, hi_x))
     Q, _ = S._live()
     dropped = np.zeros(m, dtype=bool)
     for tau in _thresholds(stamps[p:]):
@@ -256,7 +261,8 @@ def prune(S, *, solver=None, tol=1e-8) -> int:
             continue  # an empty relaxed set: nothing is claimed redundant
         lo, hi = S.to_coordinates(bound.lower), S.to_coordinates(bound.upper)
         redundant = np.zeros(m, dtype=bool)
-        redundant[candidate] = upper_on_box(Q[candidate], lo, hi) < 0
+        redundant[candidate] = upper_on_box(Q[candidate], lo, hi) \
+            < -_rounding_on_box(S.n, lo, hi)
         dropped |= redundant
     count = int(np.count_nonzero(dropped))
     if count:
@@ -264,15 +270,16 @@ def prune(S, *, solver=None, tol=1e-8) -> int:
     return count
 
 
-def _relaxed_copy(S, tol):
-    """The set with every row relaxed by ``tol`` (normalised) and the box by tol · d, in the
-    same stored coordinates (same scale and origin). Built as ``type(S)``: this module sits
-    below the set classes and does not import them."""
+def _relaxed_copy(S, tol, rows_tol=None):
+    """The set with every row relaxed by ``rows_tol`` (normalised; default ``tol``) and the
+    box by tol · d (and its rounding), in the same stored coordinates (same scale and origin).
+    Built as ``type(S)``: this module sits below the set classes and does not import them."""
     d = S.scale
-    relaxed = type(S)(S.lower - tol * d, S.upper + tol * d, scale=d, origin=S.origin)
+    pad = tol * d + 4.0 * np.finfo(float).eps * np.maximum(np.abs(S.lower), np.abs(S.upper))
+    relaxed = type(S)(S.lower - pad, S.upper + pad, scale=d, origin=S.origin)
     rows = S.rows()
     Q = rows.Q.copy()
-    Q[:, -1, -1] -= tol
+    Q[:, -1, -1] -= tol if rows_tol is None else rows_tol
     relaxed._load_rows(type(rows)(Q, rows.rho, rows.kind, rows.t, rows.tag), S.n_prior)
     return relaxed
 
