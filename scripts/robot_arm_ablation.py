@@ -46,10 +46,11 @@ import pandas as pd
 
 import unfalsified_opt
 from unfalsified_opt.cluster import default_workers
-from unfalsified_opt.config import load_config
-from unfalsified_opt.errors import InvalidInputError
+from unfalsified_opt.config import apply_overrides, load_config
+from unfalsified_opt.errors import InvalidInputError, UnknownOptionError
 from unfalsified_opt.outputs import versions
 from unfalsified_opt.sweep import Sweep
+from unfalsified_opt.sweep.records import LOCK
 
 LITERAL = ["unfalsified.prior=none", "unfalsified.selection=chebyshev",
            "unfalsified.empty_policy=relax", "unfalsified.relax_margin=0.1"]
@@ -181,15 +182,44 @@ def _sweep(kind: str, base: dict, variants: dict, draws: int, args, code: str) -
     return make(args.sweep_dir / f"{kind}-{code[:12]}-{key[:12]}")
 
 
+def _distinct(base: dict, rows: list[tuple[str, list[str]]]) -> tuple[dict, dict]:
+    """The sweep's variants, one per distinct configuration, and each row's variant: rows
+    whose overrides make the same configuration (the default and "chebyshev, 1.0") share a
+    run instead of computing it twice."""
+    variants, same_as, first = {}, {}, {}
+    for label, overrides in rows:
+        try:
+            config = apply_overrides(base, overrides)
+        except (InvalidInputError, UnknownOptionError) as exc:
+            raise type(exc)(f"row {label!r}: {exc}") from exc
+        same_as[label] = first.setdefault(json.dumps(config, sort_keys=True), label)
+        if same_as[label] == label:
+            variants[label] = overrides
+    return variants, same_as
+
+
 def _prune(sweep_dir: Path, code: str) -> list[str]:
     """Remove this script's sweep folders that other sources wrote (they cannot be reused,
-    and each holds ≈ 80 MB of kept runs); returns their names."""
+    and each holds ≈ 80 MB of kept runs), except one a sweep is running on (its lock is
+    held); returns the names removed."""
+    try:
+        import fcntl
+    except ImportError:  # not POSIX: no way to tell a running sweep's folder, so keep them all
+        return []
+
     removed = []
     for folder in sorted(sweep_dir.iterdir()):
         named = FOLDER.fullmatch(folder.name)
-        if named and named["code"] != code[:12] and (folder / "sweep.json").is_file():
+        if not (named and named["code"] != code[:12] and (folder / "sweep.json").is_file()):
+            continue
+        with open(folder / LOCK, "a+", encoding="utf-8") as handle:
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                print(f"kept {folder} (a sweep is running on it)")
+                continue
             shutil.rmtree(folder)
-            removed.append(folder.name)
+        removed.append(folder.name)
     return removed
 
 
@@ -362,26 +392,27 @@ def main(argv: list[str] | None = None) -> dict:
     base = load_config("robot-arm")
     rows = [BASELINE] + [(label, [UNFALSIFIED, *overrides])
                          for label, overrides in ABLATION + MARGINS]
-    variants = dict(rows)
-    if len(variants) != len(rows):
+    if len(dict(rows)) != len(rows):
         raise SystemExit("two rows of the ablation have the same label")
     try:
+        variants, same_as = _distinct(base, rows)
         code = _sources_digest()
         sweeps = {"nominal": _sweep("nominal", base, variants, 0, args, code)}
         if args.spread:
             sweeps["spread"] = _sweep("spread", base, variants, args.spread, args, code)
-        print(f"{len(variants)} rows on {args.workers} worker(s), records under "
-              f"{args.sweep_dir}/", flush=True)
+        print(f"{len(rows)} rows ({len(variants)} distinct configurations) on {args.workers} "
+              f"worker(s), records under {args.sweep_dir}/", flush=True)
         nominal = _run(sweeps["nominal"], "nominal", args.workers, outcomes)
         perturbed = _run(sweeps["spread"], "spread", args.workers, outcomes) if args.spread else {}
-    except InvalidInputError as exc:
+    except (InvalidInputError, UnknownOptionError) as exc:
         raise SystemExit(f"robot_arm_ablation: {exc}") from exc
     columns = [column for column, _, _ in nominal[BASELINE[0]][0]]
     cells = {}
-    for label in variants:
-        if [column for column, _, _ in nominal[label][0]] != columns:
+    for label, _ in rows:
+        run = same_as[label]
+        if [column for column, _, _ in nominal[run][0]] != columns:
             raise SystemExit(f"{label}: its run has other actuator cases than the baseline's")
-        cells[label] = _row(nominal[label][0], perturbed.get(label, []))
+        cells[label] = _row(nominal[run][0], perturbed.get(run, []))
         print(f"| {label} | " + " | ".join(cells[label][0]) + " |", flush=True)
     ablation = [(label, cells[label]) for label, _ in [BASELINE, *ABLATION]]
     margins = [(label, cells[label]) for label, _ in MARGINS]

@@ -7,6 +7,7 @@ tests stay short; the full page is `python scripts/robot_arm_ablation.py`.
 
 from __future__ import annotations
 
+import fcntl
 import importlib.util
 from pathlib import Path
 
@@ -112,6 +113,32 @@ def test_changed_code_does_not_reuse_the_records_of_other_code(ablation, monkeyp
     _, outcomes = _generate(ablation, tmp_path, "--spread", "0")
     assert outcomes["nominal"].computed == 0
     assert {p.name for p in (tmp_path / "sweeps").iterdir()} == kept - before
+
+
+def test_a_folder_a_sweep_is_running_on_is_not_removed(ablation, monkeypatch, tmp_path):
+    _generate(ablation, tmp_path, "--spread", "0")
+    (stale,) = (tmp_path / "sweeps").iterdir()
+    monkeypatch.setattr(ablation, "_sources_digest", lambda: "0123456789ab" * 4)
+    with open(stale / "sweep.lock", "a+", encoding="utf-8") as held:
+        fcntl.flock(held, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        _generate(ablation, tmp_path, "--spread", "0")
+        assert stale.is_dir()
+    _generate(ablation, tmp_path, "--spread", "0")
+    assert not stale.exists()
+
+
+def test_rows_with_the_same_configuration_share_one_run(ablation, monkeypatch, tmp_path):
+    monkeypatch.setattr(ablation, "ABLATION", [("default", [])])
+    monkeypatch.setattr(ablation, "MARGINS", [
+        ("chebyshev, 1.0", ["unfalsified.selection=chebyshev", "unfalsified.relax_margin=1.0"]),
+        ("chebyshev, 0.5", ["unfalsified.selection=chebyshev", "unfalsified.relax_margin=0.5"])])
+    page, outcomes = _generate(ablation, tmp_path, "--spread", "1")
+    assert outcomes["nominal"].computed == 3 and outcomes["spread"].computed == 3
+    assert _row(page, "## Ablation", "default") == _row(page, "## Sensitivity", "chebyshev, 1.0")
+    spread = page.split("## Spread over", 1)[1]
+    assert _row(spread, "|---", "default") == _row(spread.split("| selection", 1)[1], "|---",
+                                                   "chebyshev, 1.0")
+    assert _row(page, "## Sensitivity", "chebyshev, 0.5") != _row(page, "## Ablation", "default")
 
 
 def test_the_sources_digest_follows_the_contents_of_the_code(tmp_path):
