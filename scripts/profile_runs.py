@@ -186,7 +186,8 @@ def main(argv=None) -> int:
     make = robot_arm_run if args.run == "robot-arm" else spacecraft_run
     once, simulated = make(args.set)
     repeat = args.repeat or (10 if args.run == "robot-arm" else 1)
-    once()  # imports, caches
+    if args.run == "robot-arm":
+        once()  # imports, caches: a 0.3 s run would be dominated by them
     walls = []
     for _ in range(repeat):
         started = time.perf_counter()
