@@ -272,3 +272,30 @@ def test_region_mask_by_blocks_is_exact_membership_of_every_grid_point():
                                              point_block=point_block)
         assert 0 < expected.sum() < expected.size
         np.testing.assert_array_equal(mask, expected)
+
+
+def test_filter_bank_with_static_gains_steps_as_the_realisation_with_a_dead_state():
+    """A static gain (num, den) has no state now; scipy's tf2ss gives it one that no input
+    reaches and no output sees. The spacecraft's band bank (a gain of 1 and 18 band-passes)
+    and its W₂ (a gain) step to the same outputs as banks built from tf2ss's realisations."""
+    import scipy.signal
+
+    from unfalsified_opt.scenarios import spacecraft
+    from unfalsified_opt.signals import DiscreteFilter, FilterBank
+
+    config = load_config("spacecraft")
+    bands = spacecraft.band_filters(config)
+    with_dead_states = [scipy.signal.tf2ss(*band) for band in bands]
+    bank = FilterBank(bands, 0.1, channels=3)
+    reference = FilterBank(with_dead_states, 0.1, channels=3)
+    assert bank.A.shape[0] == reference.A.shape[0] - 1
+    w2 = spacecraft.weights(config).w2()
+    gain, gain_reference = (DiscreteFilter(w2, 0.1, channels=4),
+                            DiscreteFilter(scipy.signal.tf2ss(*w2), 0.1, channels=4))
+    assert gain.A.shape == (0, 0) and gain_reference.A.shape == (1, 1)
+    rng = np.random.default_rng(8)
+    for _ in range(300):
+        u = rng.normal(size=3)
+        np.testing.assert_array_equal(bank.step(u), reference.step(u))
+        g = rng.normal(size=4)
+        np.testing.assert_array_equal(gain.step(g), gain_reference.step(g))

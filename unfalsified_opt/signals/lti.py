@@ -24,6 +24,10 @@ def _state_space(system):
             raise InvalidInputError("the denominator must have a non-zero leading coefficient")
         if num.size > den.size:
             raise InvalidInputError("improper transfer function: numerator degree > denominator")
+        if den.size == 1:  # a static gain: no state (tf2ss would give one, never reached
+            # nor seen, that a filter bank would carry and multiply by zero every sample)
+            return (np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)),
+                    np.array([[num[0] / den[0]]]))
         return scipy.signal.tf2ss(num, den)
     if isinstance(system, scipy.signal.lti):
         ss = system.to_ss()
@@ -74,8 +78,15 @@ class FilterBank:
 
     def step(self, u) -> np.ndarray:
         u = np.asarray(u, dtype=float).reshape(1, -1)
-        y = self.C @ self._x + self.D @ u
-        self._x = self.A @ self._x + self.B @ u
+        if self._x.shape[0] == 0:  # static gains only
+            return self.D * u
+        # one input per channel: D u and B u are outer products, one term per entry, which
+        # the elementwise product forms with the same bits at less than a matrix product's cost
+        y = self.C @ self._x
+        y += self.D * u
+        x = self.A @ self._x
+        x += self.B * u
+        self._x = x
         return y
 
     def reset(self, channels=None) -> None:
