@@ -9,26 +9,7 @@ import numpy as np  # noqa: E402
 
 from ..plants.spacecraft import frequency_check, frequency_grid  # noqa: E402
 from ._figures import plt, save
-
-
-def region_mask(S, theta1: np.ndarray, theta2: np.ndarray, until: float) -> np.ndarray:
-    """Exact membership on a grid, from every stored row stamped at or before ``until``.
-
-    Rows are φ̃ᵀQ̂φ̃ ≤ 0 with φ̃ = ((θ − o)/d, 1) (``S.to_coordinates``); the grid is evaluated
-    in chunks as one matrix product per chunk (rows × grid points)."""
-    rows = S.rows()
-    keep = rows.t <= until
-    flat = rows.Q[keep].reshape(int(np.count_nonzero(keep)), -1)
-    T1, T2 = np.meshgrid(theta1, theta2, indexing="ij")
-    points = np.stack([T1.ravel(), T2.ravel()], axis=1)
-    phi = np.hstack([S.to_coordinates(points), np.ones((T1.size, 1))])
-    inside = np.all((points >= S.lower) & (points <= S.upper), axis=1)
-    for start in range(0, phi.shape[0], 400):
-        chunk = phi[start:start + 400]
-        outer = np.einsum("pi,pj->ijp", chunk, chunk).reshape(9, -1)
-        if flat.shape[0]:
-            inside[start:start + 400] &= np.max(flat @ outer, axis=0) <= 0.0
-    return inside.reshape(T1.shape)
+from .spacecraft_region import region_mask
 
 
 def write_figures(out_dir: Path, results, config, models, W, fixed=(),
@@ -114,7 +95,7 @@ def _region(path, r, config):
         ax.set_title(f"t = {until:.0f} s: unfalsified (shaded)")
         ax.set_xlabel("θ₁ = 1/C_p")
     axes[0].set_ylabel("θ₂ = C_d/C_p (s)")
-    axes[0].legend(fontsize=8)
+    axes[0].legend(fontsize=8, loc="lower right")  # "best" searches the 14,400-cell mesh
     return save(fig, path)
 
 
