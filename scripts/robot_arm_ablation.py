@@ -7,8 +7,8 @@
 Every row is a variant (a list of ``section.key=value`` overrides) of a sweep of the robot-arm
 scenario (``unfalsified_opt.sweep``): one task per row, a full 5 s ``unfalsified-opt run
 robot-arm`` of the unfalsified controller for the three actuator cases (of Slotine–Li for the
-baseline row). Nothing here is tuned after the fact: the tables are what the listed
-configurations measure.
+baseline row); rows whose overrides make the same configuration share one task. Nothing
+here is tuned after the fact: the tables are what the listed configurations measure.
 
 The nominal tables are one sweep without draws. With ``--spread N`` (default 5) a second sweep
 runs every row N more times, draw k from q(0)·(1 + ε·z), z ~ N(0, I) from
@@ -23,8 +23,8 @@ Both sweeps keep their records under ``--sweep-dir`` (default runs/robot-arm-abl
 a folder named by a digest of the sources of the installed package (and the versions of its
 dependencies) and of the sweep: a re-run resumes what an interrupted one left, a larger
 ``--spread`` computes only the new draws, and code that changed starts a new folder instead of
-reusing runs of other code (the sweep's own identity does not cover the code). Once the page is
-written the folders of other sources are removed (``--keep-stale`` keeps them).
+reusing runs of other code (the engine would refuse to resume on it). Once the page is written
+the folders of other sources are removed (``--keep-stale`` keeps them).
 """
 
 from __future__ import annotations
