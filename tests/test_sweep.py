@@ -334,7 +334,9 @@ def test_cli_sweep_interrupted_by_ctrl_c_resumes(tmp_path):
     assert process.returncode == 130, err
     assert "run the same command again" in err
     assert 2 <= len(done) < 8
-    resumed = subprocess.run(command[:-4] + ["--workers", "1", "--quiet", "--no-plot"],
+    # (another session editing the package in between would change the code digest)
+    resumed = subprocess.run(command[:-4] + ["--workers", "1", "--quiet", "--no-plot",
+                                             "--allow-code-change"],
                              capture_output=True, text=True, timeout=300)
     assert resumed.returncode == 0, resumed.stderr
     table = pd.read_csv(out / "table.csv")
