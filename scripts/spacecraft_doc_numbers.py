@@ -55,7 +55,8 @@ def main() -> None:
     parser.add_argument("run_dir", type=Path)
     args = parser.parse_args()
     summary = json.loads((args.run_dir / "summary.json").read_text(encoding="utf-8"))
-    config, seed = summary["parameters"], int(summary["seed"])
+    # a run without --seed used seed 0 (the scenario's default)
+    config, seed = summary["parameters"], int(summary["seed"] or 0)
     trajectory = np.load(args.run_dir / "trajectory.npz")
     nominal = np.asarray(config["unfalsified"]["nominal_theta"], float)
     for i, (channel, m) in enumerate(summary["channels"].items()):
