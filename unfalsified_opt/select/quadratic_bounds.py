@@ -209,6 +209,17 @@ PRUNE_LEVELS = 4
 quarters of the way from the newest to the oldest data row."""
 
 
+def _candidate_rounds(stamps: np.ndarray, p: int, dropped: np.ndarray):
+    """For each forgetting threshold τ, the data rows (after the ``p`` prior rows) stamped
+    before τ and not dropped yet; ``dropped`` is read afresh each round, as the caller updates
+    it."""
+    for tau in _thresholds(stamps[p:]):
+        candidate = np.zeros(stamps.size, dtype=bool)
+        candidate[p:] = (stamps[p:] < tau) & ~dropped[p:]
+        if candidate.any():
+            yield tau, candidate
+
+
 def _thresholds(stamps: np.ndarray) -> list[float]:
     """Thresholds τ, newest first: +inf and quantiles of the distinct finite stamps."""
     finite = np.unique(stamps[np.isfinite(stamps)])[::-1]
@@ -249,11 +260,7 @@ def prune(S, *, solver=None, tol=1e-8) -> int:
     relaxed = _relaxed_copy(S, tol, tol + _rounding_on_box(S.n, lo_x, hi_x))
     Q, _ = S._live()
     dropped = np.zeros(m, dtype=bool)
-    for tau in _thresholds(stamps[p:]):
-        candidate = np.zeros(m, dtype=bool)
-        candidate[p:] = (stamps[p:] < tau) & ~dropped[p:]
-        if not candidate.any():
-            continue
+    for _tau, candidate in _candidate_rounds(stamps, p, dropped):
         proof_set = relaxed.copy()
         proof_set._drop(candidate | dropped)
         bound = outer_bound(proof_set, solver=solver, box=True)
@@ -397,11 +404,7 @@ def prune_box(S, *, tol=1e-8) -> int:
     lo, hi = lo - slack, hi + slack
     rows, centre, diag, rho = _ellipsoids(Q, kind, n)
     dropped = np.zeros(m, dtype=bool)
-    for tau in _thresholds(stamps[p:]):
-        candidate = np.zeros(m, dtype=bool)
-        candidate[p:] = (stamps[p:] < tau) & ~dropped[p:]
-        if not candidate.any():
-            continue
+    for tau, candidate in _candidate_rounds(stamps, p, dropped):
         proof = (rows < p) | ((stamps[rows] >= tau) & ~dropped[rows])
         b_lo, b_hi = lo, hi
         for _ in range(BOX_PASSES):
