@@ -82,13 +82,14 @@ def _pruned_pair(seed: int):
 @pytest.mark.xfail(strict=True, reason="QuadraticSet.contains compares computed values whose "
                    "bits depend on a row's position (BLAS tails/blocks), so prune's compaction "
                    "flips contains(θ, tol') for tol' <= tol on kept rows")
-def test_box_prune_never_changes_a_contains_answer_on_the_boundary():
-    """prune(method='box') promises that no ``contains(θ, tol′)``, tol′ ≤ tol, changes. Its
+@pytest.mark.parametrize("method", ["box", "sdp"])
+def test_prune_never_changes_a_contains_answer_on_the_boundary(method):
+    """prune (both methods) promises that no ``contains(θ, tol′)``, tol′ ≤ tol, changes. Its
     argument covers the dropped rows only; the kept rows move up and ``_rowdot``'s matrix-vector
     kernel gives a row a different last bit at another position, so at points within an ulp of
-    a kept row's boundary the answer flips (found: tol′ ≈ 2.5e-16 ≤ 1e-8)."""
+    a kept row's boundary the answer flips (found: tol′ = 0 and tol′ ≈ 3e-16, both ≤ 1e-8)."""
     Q, P = _pruned_pair(0)
-    assert P.prune(method="box") == 1
+    assert P.prune(method=method) == 1
     rng = np.random.default_rng(1)
     flips = []
     for _ in range(40):
