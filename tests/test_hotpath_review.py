@@ -1,5 +1,6 @@
-"""Adversarial review of the issue-15 hot path (R6): counterexamples to its contracts, each an
-xfail(strict) test that fails because of the defect, and guard tests of what held.
+"""Adversarial review of the issue-15 hot path (R6): counterexamples to its contracts, each
+written as a strict xfail that failed because of its defect (all four are fixed; the tests now
+guard the fixes), and guard tests of what held.
 
 Oracles share no code with the library: membership of a point is decided in exact rational
 arithmetic (fractions.Fraction) from the stored rows, and the pre-issue-15 behaviour is what
@@ -38,8 +39,6 @@ def _outcome(add, *args, **kwargs):
 
 
 # ---------------------------------------------------------------- defects
-@pytest.mark.xfail(strict=True, reason="Supervisor.observe_halfspaces now requires "
-                   "add_halfspaces_lean, which QuadraticSet lacks: a regression from a8cc991")
 def test_observe_halfspaces_still_streams_into_a_quadratic_set():
     """Before issue 15 the loop called ``set.add_halfspaces``, which QuadraticSet has; the lean
     switch made ``_require('add_halfspaces_lean')`` refuse every QuadraticSet."""
@@ -52,8 +51,6 @@ def test_observe_halfspaces_still_streams_into_a_quadratic_set():
     assert sup.candidate[0] <= -0.5 + 1e-8
 
 
-@pytest.mark.xfail(strict=True, reason="add_quadratic_lean with 0 rows raises a bare NumPy "
-                   "ValueError (reshape in _normalise) instead of storing nothing")
 def test_an_empty_quadratic_append_stores_nothing():
     """HalfspaceSet's lean appends take an empty sample (slice(m, m)); the quadratic lean path
     goes straight to ``_normalise``, whose ``reshape(0, -1)`` raises ValueError, which is not
@@ -79,9 +76,6 @@ def _pruned_pair(seed: int):
     return Q, P
 
 
-@pytest.mark.xfail(strict=True, reason="QuadraticSet.contains compares computed values whose "
-                   "bits depend on a row's position (BLAS tails/blocks), so prune's compaction "
-                   "flips contains(θ, tol') for tol' <= tol on kept rows")
 @pytest.mark.parametrize("method", ["box", "sdp"])
 def test_prune_never_changes_a_contains_answer_on_the_boundary(method):
     """prune (both methods) promises that no ``contains(θ, tol′)``, tol′ ≤ tol, changes. Its
@@ -110,8 +104,6 @@ def test_prune_never_changes_a_contains_answer_on_the_boundary(method):
     assert not flips, flips[:3]
 
 
-@pytest.mark.xfail(strict=True, reason="HalfspaceSet.load of a saved set with no rows raises "
-                   "a bare ValueError (reshape(0, -1) in _from_checked); pre-existing")
 def test_a_saved_set_without_rows_loads(tmp_path):
     """``save`` writes it; ``load`` must give it back (the cached rounding bound's contract names
     save/load). QuadraticSet's round trip of the same empty set works."""

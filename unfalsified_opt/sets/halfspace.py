@@ -958,7 +958,9 @@ class HalfspaceSet(BoxPrior):
                                     f"{tag.shape}")
         tag = integer_tags(tag, m)  # refuses values int64 cannot hold (a uint64 2**63 + 5)
         for name, values in (("G", G), ("c", c), ("w", w), ("norm", norm)):
-            bad = np.flatnonzero(~np.isfinite(values).reshape(m, -1).all(axis=1))
+            # reshape (m, size/m), not (m, -1): -1 is undefined for a set without rows
+            finite = np.isfinite(values).reshape(m, values.size // m if m else 0)
+            bad = np.flatnonzero(~finite.all(axis=1))
             if bad.size:
                 raise InvalidInputError(f"{name} holds NaN or inf in rows {bad[:5].tolist()}")
         if np.isinf(t).any():

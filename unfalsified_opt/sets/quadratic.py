@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from fractions import Fraction
 from pathlib import Path
 
 import numpy as np
@@ -288,6 +289,12 @@ class QuadraticSet(BoxPrior):
         tags = np.full(m, -1, dtype=np.int64) if tag is None else tag.copy()
         return self._append(Q, None, stamps, tags, False)
 
+    def add_halfspaces_lean(self, G, h, t=None, *, tag=None) -> slice:
+        """The loop's name for ``add_halfspaces`` (``Supervisor.observe_halfspaces`` streams
+        through it): linear rows in a quadratic set are not the per-sample path, so this is the
+        validating append itself."""
+        return self.add_halfspaces(G, h, t, tag=tag)
+
     def add_halfspaces(self, G, h, t=None, *, tag=None, prior: bool = False) -> slice:
         """Append linear rows Gθ ≤ h (as in HalfspaceSet); returns their index range.
 
@@ -344,6 +351,8 @@ class QuadraticSet(BoxPrior):
     def _append(self, Q, kind, t, tag, prior: bool) -> slice:
         if prior and self._rows.m > self._n_prior:
             raise InvalidInputError("prior rows must be added before any data row")
+        if Q.shape[0] == 0:  # a sample that gave no constraint: nothing to store
+            return slice(self._rows.m, self._rows.m)
         Q, rho = self._normalise(Q)
         kinds = np.full(Q.shape[0], _LINEAR, dtype=np.int8) if kind is not None \
             else self._classify(Q[:, :-1, :-1])
@@ -580,14 +589,55 @@ class QuadraticSet(BoxPrior):
 
     def contains(self, theta, tol: float = DEFAULT_TOL) -> bool:
         """Whether θ satisfies the box and every stored row within ``tol`` (normalised units
-        for rows, units of d for the box), as computed. ``certify`` adds the rounding bound, so
-        a certified point is always contained."""
+        for rows, units of d for the box), exactly for the stored rows: rows whose computed
+        value lies within ``rounding_bound`` of ``tol`` are re-decided in rational arithmetic,
+        so the answer does not depend on where a row sits in storage (pruning and forgetting
+        move rows) or on the BLAS kernel. A NaN row never passes. ``certify`` adds the rounding
+        bound, so a certified point is always contained."""
         tol = tolerance(tol)
         theta = theta_vector(theta, self._n)
-        return bool(self.max_violation(theta) <= tol)
+        return not self._violated(theta, tol)[0].size and not self._box_violated(theta, tol)
+
+    def _violated(self, theta: np.ndarray, tol: float) -> tuple[np.ndarray, np.ndarray]:
+        """The rows violated at θ beyond ``tol``, exactly (see ``contains``), and the computed
+        values."""
+        v = self.values(theta)
+        r = self.rounding_bound(theta)
+        surely = ~(v <= tol + r)  # NaN included
+        near = np.flatnonzero((v > tol - r) & ~surely)
+        if near.size:
+            exact = self._exact_values(theta, near)
+            limit = Fraction(tol)
+            surely[near[[e > limit for e in exact]]] = True
+        return np.flatnonzero(surely), v
+
+    def _exact_values(self, theta: np.ndarray, rows: np.ndarray) -> list[Fraction]:
+        """φ̃ᵀQ̂φ̃ of the given stored rows at θ in rational arithmetic (φ̃ = ((θ − o)/d, 1)
+        exactly; the stored entries are exact rationals)."""
+        phi = [(Fraction(float(t)) - Fraction(float(o))) / Fraction(float(d))
+               for t, o, d in zip(theta, self._origin, self._scale, strict=True)] + [Fraction(1)]
+        Q = self._rows.live("Q")
+        k = len(phi)
+        out = []
+        for i in rows:
+            q = Q[i]
+            out.append(sum(Fraction(float(q[a, b])) * phi[a] * phi[b]
+                           for a in range(k) for b in range(k)))
+        return out
+
+    def _box_violated(self, theta: np.ndarray, tol: float) -> bool:
+        """lower − tol·d ≤ θ ≤ upper + tol·d, decided exactly."""
+        t = Fraction(tol)
+        for j in range(self._n):
+            x, d = Fraction(float(theta[j])), Fraction(float(self._scale[j]))
+            if x < Fraction(float(self._lower[j])) - t * d or (
+                    x > Fraction(float(self._upper[j])) + t * d):
+                return True
+        return False
 
     def violations(self, theta, tol: float = 0.0) -> list[QuadraticViolation]:
-        """Every violated row and box side at θ, worst (largest normalised value) first."""
+        """Every violated row and box side at θ, worst (largest normalised value) first: the
+        rows ``contains`` finds violated (exactly, near the threshold)."""
         tol = tolerance(tol)
         theta = theta_vector(theta, self._n)
         records: list[QuadraticViolation] = []
@@ -597,9 +647,9 @@ class QuadraticSet(BoxPrior):
         for j in np.flatnonzero((theta - self._upper) / self._scale > tol):
             d = float(theta[j] - self._upper[j])
             records.append(QuadraticViolation(-1, float("nan"), -1, d, d / self._scale[j], int(j)))
-        v = self.values(theta)
+        violated, v = self._violated(theta, tol)  # the rows ``contains`` finds violated
         rho, t, tag = self._rows.live("rho"), self._rows.live("t"), self._rows.live("tag")
-        for i in np.flatnonzero(~(v <= tol)):  # a NaN value is reported, not skipped
+        for i in violated:  # a NaN value is reported, not skipped
             records.append(QuadraticViolation(int(i), float(t[i]), int(tag[i]),
                                               float(v[i] * rho[i]), float(v[i])))
         records.sort(key=lambda r: -r.value)
