@@ -8,6 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.linalg
+from bank_test_helpers import ForcedSwitches, NullCost, drive
 
 from unfalsified_opt import Bank, controllers, costs
 from unfalsified_opt.bank import transfer as transfer_module
@@ -26,44 +27,6 @@ from unfalsified_opt.controllers.lti import LTIController
 from unfalsified_opt.errors import InvalidInputError
 
 DT = 0.01
-
-
-class At:
-    """Switch to ``to`` after sample ``k``."""
-
-    eps = 0.0
-
-    def __init__(self, k: int, to: int, dt: float = DT):
-        self.t, self.to = k * dt, to
-
-    def select(self, t, costs, active, last):
-        return self.to if t >= self.t - 1e-12 else active
-
-
-class NullCost:
-    """A cost reading only u and y (no candidate inverse or MFD: any controller is accepted)."""
-
-    name = "null"
-    needs = ("u", "y")
-
-    def start(self, n, dt, **constants):
-        self.n = n
-        return self
-
-    def update(self, sample):
-        return np.zeros(self.n)
-
-
-def run_loop(bank: Bank, n: int, dt: float, seed: int = 0):
-    rng = np.random.default_rng(seed)
-    t = np.arange(n) * dt
-    r = np.sin(1.3 * t) + 0.2 * rng.normal(size=n).cumsum() * dt
-    y = 0.5 * np.cos(0.7 * t) + 0.1 * rng.normal(size=n).cumsum() * dt
-    u = np.empty(n)
-    for k in range(n):
-        u[k] = bank.control(r[k], y[k])
-        bank.step(t[k], u[k], y[k], r=r[k])
-    return u, np.stack([r, y], axis=1)
 
 
 def block_diagonal(split: SlowFastSplit) -> float:
@@ -125,7 +88,7 @@ def test_an_ill_conditioned_split_is_refused_with_a_slow_below_that_works():
     # the same refusal reaches Bank's constructor, not the first switch
     pi = controllers.pid(5, 2, 0.0, 0.01, DT, form="parallel", name="PI")
     with pytest.raises(IllConditionedSplitError, match="'K'"):
-        Bank([pi, k], DT, costs.eq_2_8(), At(5, 1), transfer="slow_fast",
+        Bank([pi, k], DT, costs.eq_2_8(), ForcedSwitches({5: 1}, DT), transfer="slow_fast",
              transfer_options={"slow_below": 10.0})
 
 
@@ -190,10 +153,10 @@ def test_common_cd_is_accepted_at_small_dt_and_continues_u(dt):
         obs = delta_observability(c, t.omega)
         assert np.linalg.cond(obs) < 1e4
         np.testing.assert_allclose(C @ np.linalg.inv(obs), [[1.0, 0.0, 0.0, 0.0]], atol=1e-9)
-    bank = Bank([ka, kb], dt, NullCost(), At(20, 1, dt), transfer="common_cd")
-    plain = Bank([ka, kb], dt, NullCost(), At(10**6, 1, dt))
-    u, _ = run_loop(bank, 25, dt)
-    u_old, _ = run_loop(plain, 25, dt)
+    bank = Bank([ka, kb], dt, NullCost(), ForcedSwitches({20: 1}, dt), transfer="common_cd")
+    plain = Bank([ka, kb], dt, NullCost(), ForcedSwitches({10**6: 1}, dt))
+    u, _ = drive(bank, 25, dt)
+    u_old, _ = drive(plain, 25, dt)
     assert u[21] == pytest.approx(u_old[21], abs=1e-9)
 
 
@@ -228,16 +191,16 @@ def test_a_transfer_built_for_other_candidates_is_refused():
     swapped = make_transfer("slow_fast", [k2, k1], slow_below=10.0)
     with pytest.raises(TransferMismatchError, match="built for the candidates K2.*K1.*not for this "
                        "bank's K1 \\(order 2\\), K2"):
-        Bank([k1, k2], 0.001, cost, At(10, 1, 0.001), transfer=swapped)
+        Bank([k1, k2], 0.001, cost, ForcedSwitches({10: 1}, 0.001), transfer=swapped)
     assert isinstance(TransferMismatchError("x"), InvalidInputError)
     # another order: refused at construction (it used to be numpy's ValueError mid-run)
     pi = controllers.pid(5, 2, 0.0, 0.01, 0.001, form="parallel", name="K2")
     with pytest.raises(TransferMismatchError, match="candidate 2 \\('K2'\\) has another dt or"):
-        Bank([k1, pi], 0.001, cost, At(10, 1, 0.001), transfer=make_transfer(
+        Bank([k1, pi], 0.001, cost, ForcedSwitches({10: 1}, 0.001), transfer=make_transfer(
             "slow_fast", [k1, k2], slow_below=10.0))
     common = make_transfer("common_cd", [k1, k2])
     with pytest.raises(TransferMismatchError, match="'common_cd'"):
-        Bank([k1, k2, k1], 0.001, cost, At(10, 1, 0.001), transfer=common)
+        Bank([k1, k2, k1], 0.001, cost, ForcedSwitches({10: 1}, 0.001), transfer=common)
 
 
 def test_a_transfer_built_for_equal_candidates_is_accepted():
@@ -245,9 +208,9 @@ def test_a_transfer_built_for_equal_candidates_is_accepted():
     'reset' objects work on any bank."""
     sf = make_transfer("slow_fast", pids(), slow_below=10.0)
     k1, k2 = pids()
-    bank = Bank([k1, k2], 0.001, costs.eq_2_8(), At(10, 1, 0.001), transfer=sf)
-    u, z = run_loop(bank, 20, 0.001)
+    bank = Bank([k1, k2], 0.001, costs.eq_2_8(), ForcedSwitches({10: 1}, 0.001), transfer=sf)
+    u, z = drive(bank, 20, 0.001)
     assert u[11] - u[10] == pytest.approx(k2.D[0] @ (z[11] - z[10]), abs=1e-9)  # eq. 3.35
     for name in ("none", "reset"):
         any_bank = make_transfer(name, [k2])
-        Bank([k1, k2], 0.001, costs.eq_2_8(), At(10, 1, 0.001), transfer=any_bank)
+        Bank([k1, k2], 0.001, costs.eq_2_8(), ForcedSwitches({10: 1}, 0.001), transfer=any_bank)

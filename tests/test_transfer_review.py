@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from bank_test_helpers import ForcedSwitches, NullCost, drive
 
 from unfalsified_opt import Bank, controllers
 from unfalsified_opt.bank.transfer import SlowFastSplit, continuous_rates, make_transfer
@@ -16,45 +17,11 @@ from unfalsified_opt.controllers.lti import LTIController
 from unfalsified_opt.errors import InvalidInputError
 
 
-class At:
-    """Forced switches: {sample index k: controller to switch to after sample k}."""
-
-    eps = 0.0
-
-    def __init__(self, switches: dict, dt: float):
-        self.switches, self.dt = dict(switches), dt
-
-    def select(self, t, costs, active, last):
-        return self.switches.get(int(round(t / self.dt)), active)
-
-
-class NullCost:
-    """A cost reading only u and y (the transfer never reads costs): any candidate is accepted."""
-
-    name = "null"
-    needs = ("u", "y")
-
-    def start(self, n, dt, **constants):
-        self.n = n
-        return self
-
-    def update(self, sample):
-        return np.zeros(self.n)
-
-
 def run(ctrls, switches, transfer, n, dt, options=None):
     """The bank on seeded smooth (r, y): u per sample and z = (r, y)."""
-    bank = Bank(ctrls, dt, NullCost(), At(switches, dt), transfer=transfer,
+    bank = Bank(ctrls, dt, NullCost(), ForcedSwitches(switches, dt), transfer=transfer,
                 transfer_options=options)
-    rng = np.random.default_rng(0)
-    t = np.arange(n) * dt
-    r = np.sin(1.3 * t) + 0.2 * rng.normal(size=n).cumsum() * dt
-    y = 0.5 * np.cos(0.7 * t) + 0.1 * rng.normal(size=n).cumsum() * dt
-    u = np.empty(n)
-    for k in range(n):
-        u[k] = bank.control(r[k], y[k])
-        bank.step(t[k], u[k], y[k], r=r[k])
-    return bank, u, np.stack([r, y], axis=1)
+    return (bank, *drive(bank, n, dt))
 
 
 @pytest.mark.parametrize("d", [1e-3, 0.0])
