@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from .errors import InvalidInputError
@@ -133,6 +135,20 @@ def tolerance(value, name: str = "tol") -> float:
     value = float(value)
     if not (np.isfinite(value) and value >= 0):
         raise InvalidInputError(f"{name} must be finite and non-negative, got {value!r}")
+    return value
+
+
+def finite_number(value, name: str, error: type[Exception] = InvalidInputError) -> float:
+    """A finite real number as a float (NumPy scalars too; booleans and text refused), else
+    ``error`` (InvalidInputError or a subclass) naming ``name``."""
+    if isinstance(value, bool | str | bytes):
+        raise error(f"{name} must be a number, got {value!r}")
+    try:
+        value = float(value)
+    except (TypeError, ValueError):
+        raise error(f"{name} must be a number, got {value!r}") from None
+    if not math.isfinite(value):
+        raise error(f"{name} must be finite ({name} is {value})")
     return value
 
 

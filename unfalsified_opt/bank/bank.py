@@ -37,6 +37,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import finite_number
 from ..controllers.lti import DT_RTOL, ControllerBank, SampleTimeMismatchError
 from ..errors import InvalidInputError
 from .switching import Hysteresis, SwitchEvent
@@ -51,13 +52,7 @@ _MEASURED = frozenset({"u", "du", "y", "r"})
 
 
 def _scalar(name: str, value) -> float:
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise InvalidInputError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise InvalidInputError(f"{name} is {value}; the bank needs finite data")
-    return value
+    return finite_number(value, name)
 
 
 @dataclass

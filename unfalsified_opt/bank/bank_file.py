@@ -66,7 +66,6 @@ import csv
 import difflib
 import inspect
 import itertools
-import math
 import tomllib
 import typing
 import zipfile
@@ -75,6 +74,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .._validate import finite_number
 from ..errors import InvalidInputError, UnknownOptionError
 from .switching import Hysteresis
 
@@ -281,12 +281,7 @@ class BankSpec:
 
 
 def _number(where: str, value) -> float:
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise BankFileError(f"{where} must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
-        raise BankFileError(f"{where} must be finite, got {value}")
-    return value
+    return finite_number(value, where, BankFileError)
 
 
 def _text(where: str, value) -> str:

@@ -15,9 +15,9 @@ and returns u_k, the drop probability it asks for; the plant clips it into [0, 1
 
 from __future__ import annotations
 
-import math
 from typing import Protocol
 
+from .._validate import finite_number
 from ..errors import InvalidInputError
 
 
@@ -26,15 +26,7 @@ class AQMParameterError(InvalidInputError):
 
 
 def _number(value, name: str) -> float:
-    if isinstance(value, bool):
-        raise AQMParameterError(f"{name} must be a number, got {value!r}")
-    try:
-        value = float(value)
-    except (TypeError, ValueError):
-        raise AQMParameterError(f"{name} must be a number, got {value!r}") from None
-    if not math.isfinite(value):
-        raise AQMParameterError(f"{name} must be finite, got {value}")
-    return value
+    return finite_number(value, name, AQMParameterError)
 
 
 class AQMPolicy(Protocol):
