@@ -53,11 +53,17 @@ class Outcome:
     backends: list[str] = field(default_factory=list)
     """The backend that answered each round (a fallback chain may change it)."""
     A: np.ndarray | None = None
-    b: np.ndarray | None = None
     duals: np.ndarray | None = None
-    """The last subproblem that reported multipliers (fixed rows first, right-hand sides
-    unclipped), its multipliers, and the stored rows behind its non-fixed rows."""
+    """The last subproblem that reported multipliers (fixed rows first; ``b``: right-hand
+    sides unclipped), its multipliers, and the stored rows behind its non-fixed rows."""
     duals_rows: np.ndarray | None = None
+    b_parts: tuple | None = field(default=None, repr=False)
+    """(fixed right-hand sides, working-set right-hand sides) of that subproblem: ``b`` is
+    joined only when a caller reads it (the proofs do; an event does not)."""
+
+    @property
+    def b(self) -> np.ndarray | None:
+        return None if self.b_parts is None else np.concatenate(self.b_parts)
 
 
 def answered_by(*outcomes: Outcome) -> str:
@@ -69,11 +75,16 @@ def answered_by(*outcomes: Outcome) -> str:
 def timing(*outcomes: Outcome) -> dict:
     """The Solution fields that add up over several working-set runs (solver names, times,
     iterations, solves)."""
-    return dict(solver=answered_by(*outcomes),
-                setup_time=sum(o.setup_time for o in outcomes),
-                solve_time=sum(o.solve_time for o in outcomes),
-                iterations=sum(o.iterations for o in outcomes),
-                n_solves=sum(o.n_solves for o in outcomes))
+    names: dict[str, None] = {}
+    setup = solve_time = iterations = n_solves = 0  # summed in order, as sum() would
+    for o in outcomes:
+        names.update(dict.fromkeys(o.backends))
+        setup += o.setup_time
+        solve_time += o.solve_time
+        iterations += o.iterations
+        n_solves += o.n_solves
+    return dict(solver="+".join(names) if names else "none", setup_time=setup,
+                solve_time=solve_time, iterations=iterations, n_solves=n_solves)
 
 
 def unproven(status: Status) -> Status:
@@ -91,7 +102,8 @@ def initial_working_set(slack: np.ndarray, hint=None, size: int = INITIAL_SIZE) 
         chosen = np.argpartition(slack, size)[:size]
     if hint is not None and len(hint):
         hint = np.asarray(hint, dtype=np.int64)
-        hint = hint[(hint >= 0) & (hint < m)]
+        if hint.min() < 0 or hint.max() >= m:  # stale rows (the usual hint has none)
+            hint = hint[(hint >= 0) & (hint < m)]
         chosen = np.concatenate((chosen, hint))
     return _sorted_unique(chosen)
 
@@ -144,12 +156,12 @@ def solve(
     for _ in range(max_rounds):
         if ws.size:
             A = np.concatenate((fixed_A, rows_A(ws)))
-            b_rows = rows_b(ws)
+            b_true = rows_b(ws)
         else:
-            A, b_rows = fixed_A, _NO_ROWS
-        b_true = np.concatenate((fixed_b, b_rows))
+            A, b_true = fixed_A, _NO_ROWS
+        b_rows = b_true
         if tighten:
-            b_rows = b_rows - rhs_scale * np.array([tighten.get(int(i), 0.0) for i in ws])
+            b_rows = b_true - rhs_scale * np.array([tighten.get(int(i), 0.0) for i in ws])
         b = np.concatenate((fixed_used, b_rows))
         problem = ConvexProblem(q=q, A=A, b=b, P=P)
         raw, answered = _solve_once(backend, problem, warm)
@@ -160,8 +172,8 @@ def solve(
         out.iterations += raw.iterations
         status = out.status = raw.status
         out.working_set = ws
-        if raw.duals is not None:
-            out.A, out.b, out.duals, out.duals_rows = A, b_true, raw.duals, ws  # b_true: real rows
+        if raw.duals is not None:  # the real rows: unclipped, untightened
+            out.A, out.b_parts, out.duals, out.duals_rows = A, (fixed_b, b_true), raw.duals, ws
         has_solution = status.has_solution
         if tighten and not has_solution:
             out.status = Status.OPTIMAL_INACCURATE  # the refinement, not the problem, failed:
@@ -218,8 +230,7 @@ def _solve_once(backend: Backend, problem: ConvexProblem, warm) -> tuple[RawResu
     optimal answer), without the chain's per-call copy of the result. Any other answer is
     left to the chain, which asks that member again and then the others."""
     if warm is None and type(backend) is FallbackChain:
-        kind = problem.kind
-        first = next((b for b in backend.backends if kind in b.capabilities), None)
+        first = backend.first_for(problem.kind)
         if first is not None:
             raw = first.solve(problem)
             if raw.status == Status.OPTIMAL:

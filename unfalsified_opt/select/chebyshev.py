@@ -25,12 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .._validate import theta_vector, tolerance
 from ..errors import InvalidInputError
 from ..solution import DEFAULT_TOL, Certificate, Solution, Status
 from . import _working_set as ws
 from ._common import (
     box_rows,
+    finite_point,
     fraction,
     lp_backend,
     qp_backend,
@@ -38,6 +38,7 @@ from ._common import (
     retry_backends,
     row_hint,
     scale_of,
+    tolerance,
 )
 from .emptiness import EmptinessProof, prove_empty
 
@@ -56,8 +57,8 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     depth_fraction = fraction(depth_fraction, "depth_fraction")
     tol = tolerance(tol)
     hint = row_hint(working_set)
-    centre = None if previous is None else theta_vector(previous, S.n)
-    backend = resolve_backend(solver)
+    centre = None if previous is None else finite_point(previous, S.n)
+    backend = S._default_backend() if solver is None else resolve_backend(solver)
     outcomes: list[ws.Outcome] = []
     failure = None
     claims = []
@@ -150,7 +151,8 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
     lower, upper = S._lower, S._upper  # read only
     tol_abs = tol * S.length_scale
     centre = 0.5 * (lower + upper) if previous is None else previous
-    slack_c = rows.h - rows.G @ centre
+    slack_c = rows.G @ centre
+    np.subtract(rows.h, slack_c, out=slack_c)  # ĥ − Ĝc, into the product's own array
     start_ws = np.arange(m) if strategy == "full" else ws.initial_working_set(slack_c, hint)
     sigma = scale_of(slack_c[start_ws], upper - lower)
     box_A, box_b = box_rows(centre, lower, upper, sigma)

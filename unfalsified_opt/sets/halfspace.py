@@ -36,6 +36,7 @@ import zlib
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
+from typing import NamedTuple
 
 import numpy as np
 
@@ -109,8 +110,10 @@ class Rows:
         return self.c + level * self.w
 
 
-@dataclass(frozen=True)
-class _LiveRows:
+class _LiveRows(NamedTuple):
+    """Live views of the stored rows (a tuple: built at every event, in a fraction of a
+    frozen dataclass's time)."""
+
     G: np.ndarray
     h: np.ndarray
     c: np.ndarray
@@ -249,11 +252,13 @@ class HalfspaceSet(BoxPrior):
         self._n = lower.shape[0]
         self._length_scale = _length_scale(lower, upper)  # the box never changes
         self._rounding_factor = 4.0 * (self._n + 2) * _EPS
+        self._sqrt_n = np.sqrt(self._n)  # the same float64 ``certify`` always multiplied by
         self._m = 0
         self._n_prior = 0
         self._level = 1.0
         self._rounding_rows = 0  # rows 0.._rounding_rows−1 of _rounding are current
         self._pruned_level: float | None = None
+        self._default_chain = None  # built on first use (``_default_backend``)
         self._allocate(max(int(capacity), 16))
 
     # ------------------------------------------------------------------ construction
@@ -637,7 +642,7 @@ class HalfspaceSet(BoxPrior):
         so the check is not repeated)."""
         m = self._m
         # ndarray methods rather than np.max: the same reductions, NaN included, less dispatch
-        theta_size = float(np.sqrt(self._n) * np.abs(theta).max())
+        theta_size = float(self._sqrt_n * np.abs(theta).max())
         if m:
             bound = self._rounding_up_to(m) - slack
             row_bound = float(bound.max()) + self._rounding_factor * theta_size + _TINY
@@ -756,10 +761,21 @@ class HalfspaceSet(BoxPrior):
         """
         from ..select.chebyshev import chebyshev_center
 
-        tol = tolerance(tol)
+        # every option, tol included, is checked there (once)
         return chebyshev_center(self, solver=solver, previous=previous, working_set=working_set,
                                 tie_break=tie_break, depth_fraction=depth_fraction,
                                 strategy=strategy, tol=tol)
+
+    def _default_backend(self):
+        """The default chain (``solver=None``), built once per set: building it costs more than
+        a working-set solve (registry look-ups, Clarabel's settings), and a chain holds no
+        per-call state (its members keep only their settings), so every event may share it."""
+        chain = self._default_chain
+        if chain is None:
+            from ..select._common import resolve_backend
+
+            chain = self._default_chain = resolve_backend(None)
+        return chain
 
     def is_empty(self, solver: str | None = None, tol: float = DEFAULT_TOL) -> bool:
         """True when the set is proven empty, False when a point is certified within ``tol``;

@@ -8,6 +8,7 @@ iterations and come back as exact vertices.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -39,13 +40,18 @@ class DaqpBackend:
         self._settings = {"primal_tol": tolerance, "iter_limit": iter_limit}
 
     def solve(self, problem: ConvexProblem) -> RawResult:
-        ensure_capable(self, problem)
-        k = problem.n_variables
-        H = np.zeros((k, k)) if problem.P is None else _buffer(problem.P)
+        # this runs twice at every event on problems of a few dozen rows, where each NumPy
+        # call costs as much as a tenth of the solve: nothing is done twice or converted
+        # when it already is what DAQP takes
+        P = problem.P
+        if problem.cones:  # every LP and QP is DAQP's; a cone is refused with the usual error
+            ensure_capable(self, problem)
+        q = _buffer(problem.q)
+        H = np.zeros((q.shape[0], q.shape[0])) if P is None else _buffer(P)
         started = time.perf_counter()
         try:
             x, objective, flag, info = self._solve(
-                H, _buffer(problem.q), _buffer(problem.A), _buffer(problem.b), **self._settings)
+                H, q, _buffer(problem.A), _buffer(problem.b), **self._settings)
         except Exception as exc:
             raise SolverBackendError(
                 f"daqp failed on a {problem.kind} with {problem.n_rows} rows: {exc}. "
@@ -53,17 +59,32 @@ class DaqpBackend:
             ) from exc
         elapsed = time.perf_counter() - started
         status = _STATUS.get(int(flag), Status.SOLVER_ERROR)
-        x = np.asarray(x, dtype=float) if status.has_solution else None
-        if x is not None and not np.isfinite(x).all():
-            status, x = Status.SOLVER_ERROR, None
-        return RawResult(
-            status=status, x=x, objective=float(objective), iterations=int(info["iterations"]),
-            setup_time=float(info["setup_time"]), solve_time=float(info["solve_time"]) or elapsed,
-            duals=np.asarray(info["lam"], dtype=float) if x is not None else None,
-            vertex=status == Status.OPTIMAL,
-        )
+        duals = None
+        if status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE:
+            x = _floats(x)
+            # one reduction instead of a mask: a finite sum means finite entries; a sum that
+            # overflows (or is NaN) is decided entry by entry
+            if math.isfinite(x.sum()) or np.isfinite(x).all():
+                duals = _floats(info["lam"])
+            else:
+                status, x = Status.SOLVER_ERROR, None
+        else:
+            x = None
+        return RawResult(status=status, x=x, objective=float(objective),
+                         iterations=int(info["iterations"]), setup_time=float(info["setup_time"]),
+                         solve_time=float(info["solve_time"]) or elapsed, duals=duals,
+                         vertex=status is Status.OPTIMAL)
 
 
 def _buffer(a) -> np.ndarray:
     """DAQP takes writable, C-contiguous float64 buffers; copy only when ``a`` is not one."""
+    if type(a) is np.ndarray and a.dtype == np.float64:
+        flags = a.flags
+        if flags.c_contiguous and flags.writeable:
+            return a
     return np.require(a, dtype=float, requirements=["C", "W"])
+
+
+def _floats(a) -> np.ndarray:
+    """``np.asarray(a, dtype=float)`` without the call when ``a`` already is one."""
+    return a if type(a) is np.ndarray and a.dtype == np.float64 else np.asarray(a, dtype=float)

@@ -31,6 +31,15 @@ class FallbackChain:
         self.backends = list(backends)
         self.name = "→".join(b.name for b in self.backends)
         self.capabilities = frozenset.union(*(b.capabilities for b in self.backends))
+        self._first = {kind: next((b for b in self.backends if kind in b.capabilities), None)
+                       for kind in ("lp", "qp", "socp")}
+
+    def first_for(self, kind: str) -> Backend | None:
+        """The first member that solves problems of this kind (what ``solve`` asks first)."""
+        first = self._first.get(kind, False)
+        if first is False:  # a kind outside the table: look it up
+            first = next((b for b in self.backends if kind in b.capabilities), None)
+        return first
 
     def solve(self, problem: ConvexProblem, warm: WarmStart | None = None) -> RawResult:
         capable = [b for b in self.backends if problem.kind in b.capabilities]
