@@ -44,14 +44,19 @@ def _box_matrix(n: int) -> np.ndarray:
 
 def box_rows(centre, lower, upper, sigma):
     """Rows [I; −I] u ≤ [(upper − c)/σ; (c − lower)/σ] of the box in coordinates θ = c + σu."""
-    b = np.concatenate([(upper - centre) / sigma, (centre - lower) / sigma])
+    b = np.concatenate((upper - centre, centre - lower))
+    b /= sigma  # elementwise: the floats of dividing each half, one call fewer
     return _box_matrix(centre.shape[0]), b
 
 
-def scale_of(slacks: np.ndarray, span: np.ndarray) -> float:
-    """σ for the shifted, scaled coordinates: the size of the working-set slacks."""
+def scale_of(slacks: np.ndarray, span: np.ndarray | None = None, *,
+             width: float | None = None) -> float:
+    """σ for the shifted, scaled coordinates: the size of the working-set slacks. ``span`` is
+    the box's upper − lower, or ``width`` its ``max()`` when the caller already knows it (a
+    set's box never changes)."""
     # the ndarray methods, not np.max: the same reduction without NumPy's Python dispatch
-    width = float(span.max()) if span.size else 1.0
+    if width is None:
+        width = float(span.max()) if span.size else 1.0
     sigma = float(np.abs(slacks).max()) if slacks.size else 0.5 * width
     return max(sigma, 1e-6 * width, 1e-12)
 

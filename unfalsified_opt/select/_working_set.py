@@ -135,8 +135,13 @@ def solve(
     max_add: int = MAX_ADD,
     max_rounds: int = MAX_ROUNDS,
     rhs_scale: float = 0.0,
+    worst: Callable[[np.ndarray], float] | None = None,
 ) -> Outcome:
     """Run constraint generation; ``violation(x)`` returns the violation of every stored row.
+
+    ``worst(x)``, if given, is ``violation(x).max()`` (NaN included; −inf without rows)
+    computed without forming every violation: ``violation`` is then called only when it
+    exceeds ``tol`` (at an event, once the loop has converged, never).
 
     ``rhs_scale`` converts a violation into the units of ``rows_b`` (1/σ for the shifted,
     scaled coordinates). When it is given and only working-set rows are violated (the backend's
@@ -193,12 +198,18 @@ def solve(
                 warm = _warm_start(raw, n_fixed, ws, ws)
             continue
         out.x, out.objective = x, raw.objective
-        v = violation(x)
         # one reduction decides the usual last round; NaN (max is NaN) takes the long way,
         # which counts only rows that compare > tol, as it always did
-        if v.size == 0 or v.max() <= tol:
-            out.converged = True
-            return out
+        if worst is not None:
+            if worst(x) <= tol:
+                out.converged = True
+                return out
+            v = violation(x)
+        else:
+            v = violation(x)
+            if v.size == 0 or v.max() <= tol:
+                out.converged = True
+                return out
         violated = np.flatnonzero(v > tol)
         if violated.size == 0:
             out.converged = True
@@ -248,9 +259,12 @@ def _clip(fixed_A: np.ndarray, fixed_b: np.ndarray, trust: float):
     clipped rows with their clipped right-hand sides (recomputed only when the trust region
     changes)."""
     clipped = fixed_b > trust
+    count = np.count_nonzero(clipped)
+    if not count:  # min(b, trust) is b itself (NaN too): nothing to copy
+        return fixed_b, False, None, None
     used = np.minimum(fixed_b, trust)
-    if not np.count_nonzero(clipped):
-        return used, False, None, None
+    if count == clipped.shape[0]:  # every row (the usual event: the box is far away)
+        return used, True, fixed_A, used
     return used, True, fixed_A[clipped], used[clipped]
 
 

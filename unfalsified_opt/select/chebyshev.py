@@ -110,24 +110,61 @@ class _Evaluations:
         self.S, self.rows, self.centre, self.sigma = S, rows, centre, sigma
         self.directional = bool(rows.kappa.size == 0 or rows.kappa.min() > 0)
         self.last: dict[int, tuple] = {}  # stage -> (x, θ, slack or Gθ − ĥ)
+        self.least_slack = None  # (slack, its minimum) of the last stage-2 check
+
+    def _evaluate(self, stage: int, x):
+        """Ĝθ − ĥ (stage 1) or ĥ − Ĝθ (stage 2) at θ = c + σx[:n], kept for ``point``; the
+        kept array when x is the point last evaluated."""
+        kept = self.last.get(stage)
+        if kept is not None and kept[0] is x:
+            return kept[2]
+        rows, n = self.rows, self.centre.shape[0]
+        theta = self.centre + self.sigma * x[:n]
+        values = rows.G @ theta
+        if stage == 1:
+            values -= rows.h
+        else:
+            np.subtract(rows.h, values, out=values)  # ĥ − Ĝθ, the same floats as h - G @ θ
+        self.last[stage] = (x, theta, values)
+        return values
 
     def stage1(self, x):
         """kappa·δ − (ĥ − Ĝθ), θ = c + σx[:n], δ = σx[n]: Ĝθ − ĥ + κδ, the same floats."""
-        rows, n = self.rows, self.centre.shape[0]
-        theta = self.centre + self.sigma * x[:n]
-        excess = rows.G @ theta
-        excess -= rows.h
-        self.last[1] = (x, theta, excess)
-        delta = self.sigma * x[n]
-        return excess + (delta if self.directional else rows.kappa * delta)
+        excess = self._evaluate(1, x)
+        delta = self.sigma * x[self.centre.shape[0]]
+        return excess + (delta if self.directional else self.rows.kappa * delta)
+
+    def worst1(self, x):
+        """``stage1(x).max()`` without forming the array when every row is directional:
+        rounding is monotone, so the largest fl(eᵢ + δ) is fl(max eᵢ + δ) (NaN included)."""
+        if not self.directional:
+            return self.stage1(x).max()
+        excess = self._evaluate(1, x)
+        if not excess.size:
+            return -np.inf
+        return excess.max() + self.sigma * x[self.centre.shape[0]]
 
     def stage2(self, u, delta2):
         """kappa·δ₂ − (ĥ − Ĝθ), θ = c + σu."""
-        rows = self.rows
-        theta = self.centre + self.sigma * u
-        slack = rows.h - rows.G @ theta
-        self.last[2] = (u, theta, slack)
-        return (delta2 if self.directional else rows.kappa * delta2) - slack
+        slack = self._evaluate(2, u)
+        return (delta2 if self.directional else self.rows.kappa * delta2) - slack
+
+    def worst2(self, u, delta2):
+        """``stage2(u, δ₂).max()``; for directional rows fl(δ₂ − min sᵢ) (rounding is
+        monotone), and the minimum is kept for the radius at that point."""
+        if not self.directional:
+            return self.stage2(u, delta2).max()
+        slack = self._evaluate(2, u)
+        if not slack.size:
+            return -np.inf
+        least = slack.min()
+        self.least_slack = (slack, least)
+        return delta2 - least
+
+    def least(self, slack):
+        """The kept minimum of ``slack`` if the last stage-2 check computed it, else None."""
+        kept = self.least_slack
+        return kept[1] if kept is not None and kept[0] is slack else None
 
     def point(self, stage: int, x):
         """(θ, slack at θ) for the stage's answer x: the kept slack when x is the point its
@@ -154,7 +191,7 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
     slack_c = rows.G @ centre
     np.subtract(rows.h, slack_c, out=slack_c)  # ĥ − Ĝc, into the product's own array
     start_ws = np.arange(m) if strategy == "full" else ws.initial_working_set(slack_c, hint)
-    sigma = scale_of(slack_c[start_ws], upper - lower)
+    sigma = scale_of(slack_c[start_ws], width=S._width)
     box_A, box_b = box_rows(centre, lower, upper, sigma)
     evaluations = _Evaluations(S, rows, centre, sigma)
 
@@ -165,7 +202,8 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
         fixed_A=_depth_box_matrix(n), fixed_b=box_b,
         rows_A=lambda idx: np.concatenate((rows.G[idx], rows.kappa[idx, None]), axis=1),
         rows_b=lambda idx: slack_c[idx] / sigma,
-        violation=evaluations.stage1, working_set=start_ws, tol=tol_abs, rhs_scale=1.0 / sigma,
+        violation=evaluations.stage1, worst=evaluations.worst1, working_set=start_ws,
+        tol=tol_abs, rhs_scale=1.0 / sigma,
     )
     outcomes = [out1]
     points = []  # (θ, slack or None, status, working set), most preferred first
@@ -178,8 +216,10 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
         out2 = ws.solve(
             qp, q=np.zeros(n), P=np.eye(n), fixed_A=box2_A, fixed_b=box2_b,
             rows_A=lambda idx: rows.G[idx],
-            rows_b=lambda idx: (slack_c[idx] - rows.kappa[idx] * delta2) / sigma,
-            violation=lambda u: evaluations.stage2(u, delta2), working_set=out1.working_set,
+            rows_b=((lambda idx: (slack_c[idx] - delta2) / sigma) if evaluations.directional
+                    else (lambda idx: (slack_c[idx] - rows.kappa[idx] * delta2) / sigma)),
+            violation=lambda u: evaluations.stage2(u, delta2),
+            worst=lambda u: evaluations.worst2(u, delta2), working_set=out1.working_set,
             tol=tol_abs, rhs_scale=1.0 / sigma,
         )
         outcomes.append(out2)
@@ -195,7 +235,8 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
     for theta, slack, status, final_ws in points:
         certificate = evaluations.certificate(theta, slack, tol)
         radius = radius_at(theta, certificate.slack, rows.kappa, lower, upper,
-                           directional=evaluations.directional)
+                           directional=evaluations.directional,
+                           least=evaluations.least(certificate.slack))
         attempt = _Attempt(outcomes, status, final_ws, theta, None, radius,
                            certificate.max_violation)
         if certificate.certified:
@@ -221,13 +262,16 @@ def _depth_box_matrix(n: int) -> np.ndarray:
     return A
 
 
-def radius_at(theta, slack, kappa, lower, upper, *, directional: bool = False) -> float:
+def radius_at(theta, slack, kappa, lower, upper, *, directional: bool = False,
+              least=None) -> float:
     """The signed radius at θ: the least distance to a box side or a directional row's boundary
     (np.min propagates NaN, where Python's min would skip it). ``directional`` says that every
-    row is (κ > 0), which spares the mask."""
+    row is (κ > 0), which spares the mask; ``least`` is ``slack.min()`` if already known."""
     box = float(np.minimum(theta - lower, upper - theta).min())
     if directional:
-        rows = float(slack.min()) if slack.size else np.inf
+        if least is None:
+            least = slack.min() if slack.size else np.inf
+        rows = float(least)
     else:
         rows = float(np.min(slack, where=kappa > 0, initial=np.inf))
     return box if box != box or box < rows else rows
