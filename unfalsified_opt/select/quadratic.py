@@ -39,6 +39,7 @@ from ..errors import SolverBackendError, UnknownSolverError
 from ..solution import Solution, Status
 from . import _barrier
 from ._working_set import MAX_ADD, initial_working_set, trim
+from .quadratic_sqp import deepest_sqp
 
 SOLVERS = ("newton",)
 """Backends of the quadratic subproblems (the dense barrier method)."""
@@ -101,13 +102,8 @@ class _Geometry:
         margin = INTERIOR * (self.hi - self.lo)
         return np.clip(x, self.lo + margin, self.hi - margin)
 
-    def restricted(self, rows, x, vals):
-        """(P, q, r, restricted?) of the rows' convex restrictions around x (see the module).
-
-        A⁺ does not depend on x: it is computed once per row (the first time the row enters a
-        working set) and kept for the rest of the call, which re-centres many times."""
-        A = self.Q[rows, :-1, :-1]
-        b = self.Q[rows, :-1, -1]
+    def plus(self, rows):
+        """A⁺ of the rows (A without its negative eigen-part), computed once per row."""
         if self._plus is None:
             self._plus = np.empty((self.m, self.n, self.n))
             self._plus_ready = np.zeros(self.m, dtype=bool)
@@ -125,8 +121,18 @@ class _Geometry:
                 self._plus_modified[todo[maybe]] = has
             self._plus[todo] = P_new
             self._plus_ready[todo] = True
+        return self._plus[rows]
+
+    def restricted(self, rows, x, vals):
+        """(P, q, r, restricted?) of the rows' convex restrictions around x (see the module).
+
+        A⁺ does not depend on x: it is computed once per row (the first time the row enters a
+        working set) and kept for the rest of the call, which re-centres many times."""
+        A = self.Q[rows, :-1, :-1]
+        b = self.Q[rows, :-1, -1]
+        plus = self.plus(rows)
         q = np.einsum("kij,j->ki", A, x) + b
-        return (self._plus[rows], q, vals[rows].copy(),
+        return (plus, q, vals[rows].copy(),
                 bool(self._plus_modified[rows].any()))
 
 
@@ -265,28 +271,27 @@ def _geometric_sides(lo, hi):
     return (lo >= 0) & (hi > WIDE * floor), floor
 
 
-def _starts(geo: _Geometry, previous, nonconvex: bool) -> list[np.ndarray]:
+def _starts(geo: _Geometry, previous, nonconvex: bool):
     """Start points of the convex–concave procedure: the previous point, the box centre and,
     for nonconvex rows, spread points. On wide sides half the spread points, and one more
     centre, are geometric, so that a feasible region a few decades below the upper bound is
-    not left to luck: uniform points in [5e-6, 1e4] almost never fall below 1."""
-    starts = []
+    not left to luck: uniform points in [5e-6, 1e4] almost never fall below 1. Generated one
+    at a time: an event usually ends at the first."""
     if previous is not None:
-        starts.append(geo.interior(geo.S.to_coordinates(previous)))
+        yield geo.interior(geo.S.to_coordinates(previous))
     centre = 0.5 * (geo.lo + geo.hi)
-    starts.append(centre)
+    yield centre
     if not nonconvex:
-        return starts
+        return
     wide, floor = _geometric_sides(geo.lo, geo.hi)
     if np.any(wide):
-        starts.append(geo.interior(np.where(wide, np.sqrt(floor * geo.hi), centre)))
+        yield geo.interior(np.where(wide, np.sqrt(floor * geo.hi), centre))
     for k in range(1, MAX_STARTS):
         h = _halton(k, geo.n)
         linear = geo.lo + (geo.hi - geo.lo) * h
         if k % 2 == 0 and np.any(wide):
             linear = np.where(wide, floor * (geo.hi / floor) ** h, linear)
-        starts.append(geo.interior(linear))
-    return starts
+        yield geo.interior(linear)
 
 
 def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
@@ -309,8 +314,19 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
     stats = _Stats()
     best = None
     for k, x0 in enumerate(starts):
-        x, vals, ws, optimal = _deepest_from(geo, x0, working_set if k == 0 else None, stats,
-                                             tol)
+        hint = working_set if k == 0 else None
+        if k == 0:
+            # the fast path (quadratic_sqp): kept only when it converged inside the set;
+            # otherwise the convex–concave procedure goes on from the better of its point
+            # and the start, as before
+            x, vals, ws, converged = deepest_sqp(geo, x0, hint, stats, tol)
+            slack = -float(np.max(vals))
+            if converged and slack >= 0:
+                best = (x, slack, ws, vals)
+                break
+            if slack > -float(np.max(geo.values(x0))):
+                x0, hint = geo.interior(x), ws
+        x, vals, ws, optimal = _deepest_from(geo, x0, hint, stats, tol)
         slack = -float(np.max(vals))
         if best is None or slack > best[1]:
             best = (x, slack, ws, vals)
