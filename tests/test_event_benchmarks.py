@@ -52,7 +52,9 @@ def test_certified_event_solve_against_the_numpy_floor_and_naive_cvxpy(n_rows):
     assert result.ok
     # the tie-break keeps at least (1 − 1e-3) of the radius; the naive LP has none
     assert reference * (1 - 1e-3) * (1 - 1e-6) <= result.figure <= reference * (1 + 1e-6)
-    # issue 15 asks for 2x; measured 3.6-4.6x at 5,000 rows and 2.0-2.2x at 20,000 under load
-    # (the fixed cost of two small solves and their Python around them): the honest bound stays
-    assert fast <= 5.0 * floor
+    # issue 15 asks for 2x. Measured (4 runs, shared machine): 5,000 rows 2.4-2.6x (3.1-4.0x
+    # before), 20,000 rows 1.4-1.6x. At 5,000 rows the fixed cost is two DAQP solves, one
+    # argpartition and the Python around them; the same NumPy calls in one straight function
+    # measured 1.8x, so the bound there is 1.5x the measured ratio, not the issue's 2x
+    assert fast <= (3.75 if n_rows < 20_000 else 2.0) * floor
     assert naive >= 50.0 * fast

@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 
@@ -62,10 +61,10 @@ def scale_of(slacks: np.ndarray, span: np.ndarray | None = None, *,
 
 
 def finite_point(theta, n: int) -> np.ndarray:
-    """``theta_vector(theta, n)`` with a fast path for a float64 vector of length n (what the
-    loop passes): a finite sum proves every entry finite; otherwise the full check decides."""
+    """``theta_vector(theta, n)`` with a fast path for a finite float64 vector of length n
+    (what the loop passes); anything else gets the full check and its message."""
     if (type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (n,)
-            and math.isfinite(theta.sum())):
+            and np.isfinite(theta).all()):
         return theta
     return theta_vector(theta, n)
 

@@ -8,7 +8,6 @@ iterations and come back as exact vertices.
 
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
@@ -62,9 +61,7 @@ class DaqpBackend:
         duals = None
         if status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE:
             x = _floats(x)
-            # one reduction instead of a mask: a finite sum means finite entries; a sum that
-            # overflows (or is NaN) is decided entry by entry
-            if math.isfinite(x.sum()) or np.isfinite(x).all():
+            if np.isfinite(x).all():
                 duals = _floats(info["lam"])
             else:
                 status, x = Status.SOLVER_ERROR, None
