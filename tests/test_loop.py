@@ -294,3 +294,47 @@ def test_a_failed_selection_at_the_relaxed_level_restores_the_previous_level(pol
     assert sup.events[-1].kind == "keep"
     assert sup.set.level == 1.0 and sup.events[-1].level == 1.0
     assert not sup.set.contains([1.0])  # |θ − 4| ≤ 1 holds at level 1 again
+
+
+# ------------------------------------------------------------------ pruning in the loop
+def _disc_stream(seed=3, samples=60):
+    """Shrinking discs around a fixed point, one per sample (every earlier disc becomes
+    redundant), and a nonconvex row now and then."""
+    rng = np.random.default_rng(seed)
+    centre = np.array([0.3, -0.2])
+    for k in range(samples):
+        radius = 2.0 * 0.97**k
+        offset = centre + 0.05 * radius * rng.normal(size=2)
+        A = np.eye(2)[None]
+        yield float(k), A, (A[0] @ offset)[None], np.array([offset @ offset - radius**2])
+
+
+def test_prune_growth_prunes_before_events_and_changes_no_membership_answer():
+    pruned = QuadraticSet.box([-3.0, -3.0], [3.0, 3.0])
+    kept = QuadraticSet.box([-3.0, -3.0], [3.0, 3.0])
+    rule = make_rule("deepest")
+    sup = Supervisor(pruned, [2.5, 2.5], SupervisorConfig(rule=rule, empty_policy="keep",
+                                                          prune_growth=1.5))
+    for t, A, B, C in _disc_stream():
+        sup.observe_quadratic(t, A, B, C)
+        kept.add_quadratic(A, B, C, t)
+    assert kept.n_constraints == 60 + kept.n_prior
+    assert pruned.n_constraints < kept.n_constraints  # rows were dropped along the way
+    events = [e for e in sup.events if e.kind == "falsified"]
+    assert events and all(e.n_constraints <= 60 + pruned.n_prior for e in events)
+    assert any(e.n_constraints < int(e.t) + 1 + pruned.n_prior for e in events)
+    points = np.random.default_rng(0).uniform(-3.0, 3.0, size=(2000, 2))
+    near = pruned.deepest_point().theta + 1e-3 * np.random.default_rng(1).normal(size=(200, 2))
+    for theta in np.vstack([points, near]):
+        assert pruned.contains(theta) == kept.contains(theta)
+
+
+@pytest.mark.parametrize("growth", [0.5, 1.0, float("nan"), -2.0])
+def test_prune_growth_is_validated(growth):
+    with pytest.raises(InvalidInputError, match="prune_growth"):
+        SupervisorConfig(rule=make_rule("deepest"), empty_policy="keep", prune_growth=growth)
+
+
+def test_prune_growth_is_refused_for_a_halfspace_set():
+    with pytest.raises(InvalidInputError, match="QuadraticSet"):
+        Supervisor(line_set(), [0.0], SupervisorConfig(prune_growth=2.0))

@@ -31,6 +31,11 @@ only until a selection succeeds: the supervisor retries at a later sample even w
 violates that controller, because the rows that already falsified it are still there. The next
 attempt waits until the set holds ``retry_growth`` times as many rows: with more rows the set
 only shrinks, so retrying at every sample would repeat the same failing search at every sample.
+
+Pruning (``prune_growth`` > 0, a QuadraticSet): before a selection, once the set holds
+``prune_growth`` times the rows it held after the last prune, the rows proven redundant on an
+outer box are dropped (``QuadraticSet.prune(method="box")``, SPEC §2.4: no membership answer
+changes, now or after any forgetting). The events' ``n_constraints`` then count the kept rows.
 """
 
 from __future__ import annotations
@@ -72,6 +77,7 @@ class SupervisorConfig:
     window: float = 0.05
     falsify_tol: float = 0.0
     retry_growth: float = 2.0
+    prune_growth: float = 0.0
 
     def __post_init__(self):
         if not callable(getattr(self.rule, "select", None)):
@@ -91,6 +97,10 @@ class SupervisorConfig:
             raise InvalidInputError(f"window must be a positive number, got {self.window}")
         if not self.retry_growth >= 1:
             raise InvalidInputError(f"retry_growth must be at least 1, got {self.retry_growth}")
+        tolerance(self.prune_growth, "prune_growth")
+        if not (self.prune_growth == 0 or self.prune_growth > 1):
+            raise InvalidInputError(f"prune_growth must be 0 (never prune) or greater than 1, "
+                                    f"got {self.prune_growth}")
 
 
 @dataclass(frozen=True)
@@ -148,6 +158,11 @@ class Supervisor:
         self._last_sample = None
         self._relaxed_at: float | None = None
         self._retry_at = 0  # after a failed selection: the row count of the next attempt
+        self._prune_at = 0  # the row count at which the next selection prunes first
+        if config.prune_growth and not isinstance(unfalsified_set, QuadraticSet):
+            raise InvalidInputError(
+                "prune_growth applies to a QuadraticSet (its cheap box prune); a "
+                f"{type(unfalsified_set).__name__} is pruned by calling its prune() directly")
         # (amount, tag) of the datum that falsified the candidate while no selection has
         # replaced it yet; None when the candidate is not known to be falsified
         self._unreplaced: tuple[float, int] | None = None
@@ -199,6 +214,7 @@ class Supervisor:
         """Scheduled data reset: Θ = Θ₀, nominal level; the controller in the loop stays."""
         self.set.reset()
         self._hint = None
+        self._prune_at = 0
         self._suspended = False
         self._relaxed_at = None
         self._retry_at = 0
@@ -242,6 +258,7 @@ class Supervisor:
         return True
 
     def _select(self, t, kind, amount=float("nan"), tag=-1) -> None:
+        self._maybe_prune()
         sol = self.config.rule.select(self.set, self.candidate, self._hint)
         self._retry_at = 0
         if sol.ok:
@@ -253,6 +270,14 @@ class Supervisor:
         else:  # undecided, a solver failure: not a proof of emptiness
             self._log(t, "selection_failed", sol=sol, violation=amount, tag=tag)
             self._retry_at = int(np.ceil(self.config.retry_growth * self.set.n_constraints))
+
+    def _maybe_prune(self) -> None:
+        growth = self.config.prune_growth
+        if not growth or self.set.n_constraints < self._prune_at:
+            return
+        if self.set.prune(method="box"):
+            self._hint = None  # the kept rows moved: the hint's indices mean other rows
+        self._prune_at = int(np.ceil(growth * max(self.set.n_constraints, 1)))
 
     def _accept(self, t, kind, sol: Solution, amount=float("nan"), tag=-1) -> None:
         self._pending = np.array(sol.theta, dtype=float)
@@ -274,6 +299,7 @@ class Supervisor:
         if policy == "reset":
             self.set.reset()
             self._hint = None
+            self._prune_at = 0
             if self._last_sample is not None:  # the sample that emptied the set stays
                 add, data, tag = self._last_sample
                 add(*data, t=t, tag=tag)

@@ -281,7 +281,8 @@ def simulate_channel(config: dict, channel: str, *, rng: np.random.Generator, so
     fixed = None if fixed_theta is None else np.asarray(fixed_theta, dtype=float).reshape(2)
     falsified_at = None
     supervisor = Supervisor(S, np.asarray(cfg["initial_theta"], float), SupervisorConfig(
-        rule=rule if wrap_rule is None else wrap_rule(rule), empty_policy=cfg["empty_policy"]))
+        rule=rule if wrap_rule is None else wrap_rule(rule), empty_policy=cfg["empty_policy"],
+        prune_growth=float(cfg["prune_growth"])))
     margin = float(cfg["energy_margin"])
     t_grid = np.arange(n_steps) * dt
     r = reference(config, channel, t_grid)

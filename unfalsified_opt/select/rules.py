@@ -85,7 +85,8 @@ class DeepestPointRule:
     set_kind: ClassVar[str] = "quadratic"
 
     def select(self, S, previous, hint) -> Solution:
-        return S.deepest_point(self.solver, previous=previous)
+        # the previous event's working set seeds this one's (its tightest rows, trimmed)
+        return S.deepest_point(self.solver, previous=previous, working_set=hint)
 
 
 @dataclass(frozen=True)
