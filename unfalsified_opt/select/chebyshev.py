@@ -206,10 +206,12 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
         tol=tol_abs, rhs_scale=1.0 / sigma,
     )
     outcomes = [out1]
-    points = []  # (θ, slack or None, status, working set), most preferred first
-    theta1, slack1 = (None, None) if out1.x is None else evaluations.point(1, out1.x)
+    # (stage, its answer, status, working set), most preferred first; a point and its slack
+    # are formed only when it is certified (the centre's slack, a negated all-row array, is
+    # not needed when the tie-broken point certifies)
+    points = []
     delta_star = float("nan") if out1.x is None else float(sigma * out1.x[n])
-    if theta1 is not None and tie_break and delta_star > tol_abs:
+    if out1.x is not None and tie_break and delta_star > tol_abs:
         qp = qp_backend(backend)
         delta2 = depth_fraction * delta_star
         box2_A, box2_b = box_rows(centre, lower + delta2, upper - delta2, sigma)
@@ -225,14 +227,14 @@ def _attempt(S, backend, previous, hint, tie_break, depth_fraction, strategy, to
         outcomes.append(out2)
         if out2.x is not None and out2.status.has_solution:
             worse = out2.status != Status.OPTIMAL or out1.status != Status.OPTIMAL
-            points.append((*evaluations.point(2, out2.x),
-                           Status.OPTIMAL_INACCURATE if worse else Status.OPTIMAL,
+            points.append((2, out2.x, Status.OPTIMAL_INACCURATE if worse else Status.OPTIMAL,
                            out2.working_set))
-    if theta1 is not None:
-        points.append((theta1, slack1, Status.OPTIMAL if out1.status == Status.OPTIMAL
+    if out1.x is not None:
+        points.append((1, out1.x, Status.OPTIMAL if out1.status == Status.OPTIMAL
                        else Status.OPTIMAL_INACCURATE, out1.working_set))
     first = None
-    for theta, slack, status, final_ws in points:
+    for stage, x, status, final_ws in points:
+        theta, slack = evaluations.point(stage, x)
         certificate = evaluations.certificate(theta, slack, tol)
         radius = radius_at(theta, certificate.slack, rows.kappa, lower, upper,
                            directional=evaluations.directional,

@@ -56,6 +56,7 @@ from .._validate import (
     tolerance,
 )
 from ..errors import InvalidInputError, PruningError
+from ..select.chebyshev import chebyshev_center as _chebyshev_center
 from ..solution import DEFAULT_TOL, BoundingBox, Certificate, Solution
 from ._box import BoxPrior
 
@@ -760,12 +761,12 @@ class HalfspaceSet(BoxPrior):
         The point is certified by ``certify(theta, tol)``. Status ``infeasible`` means the set is
         proven empty; ``figure`` is then a negative upper bound on the (signed) radius.
         """
-        from ..select.chebyshev import chebyshev_center
-
-        # every option, tol included, is checked there (once)
-        return chebyshev_center(self, solver=solver, previous=previous, working_set=working_set,
-                                tie_break=tie_break, depth_fraction=depth_fraction,
-                                strategy=strategy, tol=tol)
+        # every option, tol included, is checked there (once); imported with the module, not
+        # here: an import statement per event cost about a microsecond (select never imports
+        # sets, so there is no cycle)
+        return _chebyshev_center(self, solver=solver, previous=previous,
+                                 working_set=working_set, tie_break=tie_break,
+                                 depth_fraction=depth_fraction, strategy=strategy, tol=tol)
 
     def _default_backend(self):
         """The default chain (``solver=None``), built once per set: building it costs more than
