@@ -40,6 +40,10 @@ from ..solution import Status
 from ..solvers import ConvexProblem, get_backend
 from ._working_set import _sorted_unique, initial_working_set
 
+EXTRAPOLATE_MIN, EXTRAPOLATE_MAX = 0.05, 0.95
+"""Ratios of successive predicted gains between which a jump along the last step is tried (as
+in the convex–concave procedure)."""
+
 MAX_STEPS = 40
 MAX_ADD = 64
 RADIUS = 0.1
@@ -81,6 +85,7 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
     q[n] = -1.0
     since = 0
     recent = [F]  # F after each accepted step
+    last_predicted = np.inf
     gap = 1
     cheap = geo.flat.size <= CHEAP_CHECK
     for _ in range(MAX_STEPS):
@@ -117,7 +122,18 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
             ratio = (F - float(v_new.max())) / predicted
             step = float(np.abs(z[:n]).max())
             if ratio >= ACCEPT:
+                x_prev = x
                 x, v_ws, F = x_new, v_new, float(v_new.max())
+                shrink = predicted / last_predicted
+                last_predicted = predicted
+                if EXTRAPOLATE_MIN < shrink < EXTRAPOLATE_MAX:
+                    # steps shrinking geometrically (a degenerate vertex, nearly equal rows):
+                    # the sum of the remaining series, kept only when F_W is lower there
+                    x_try = x + (shrink / (1.0 - shrink)) * (x - x_prev)
+                    x_try = np.minimum(np.maximum(x_try, geo.lo), geo.hi)
+                    v_try = rows.values(x_try)
+                    if float(v_try.max()) < F:
+                        x, v_ws, F = x_try, v_try, float(v_try.max())
                 recent.append(F)
                 if len(recent) > CRAWL_STEPS and recent[-1 - CRAWL_STEPS] - F <= STALL * spread:
                     break  # accepted steps that together gain next to nothing: a crawl
@@ -150,6 +166,7 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
                 v_ws = vals[ws]
                 F = float(v_ws.max())
                 recent = [F]  # gains compare on the same rows
+                last_predicted = np.inf
             elif done:
                 return x, vals, ws, True
     return x, geo.values(x), ws, False
@@ -192,10 +209,15 @@ class _Rows:
         """The QP's Hessian in z = (δ, γ): Σλᵢ·2Aᵢ⁺ with the last multipliers (none before
         the first QP), the rows' own convex parts: positive semidefinite as a sum of such.
         For convex rows it is the Lagrangian's Hessian (quadratic convergence); a nonconvex
-        row's negative curvature is left out as in the convex–concave procedure. (Measured on
-        the captured spacecraft events: fewer steps than with the Lagrangian's Hessian
-        clipped to PSD, or made PSD by adding ρJᵀJ of the active rows.) A⁺ is computed only
-        for rows with a multiplier, once per event (``_Geometry.plus``)."""
+        row's negative curvature is left out, as in the convex–concave procedure, which makes
+        convergence linear where such rows are active (the extrapolation in ``deepest_sqp``
+        shortens that). Tried and measured (captured spacecraft events, synthetic 5,000-row
+        events): the Lagrangian's Hessian clipped to PSD (no fewer steps), and made PSD by
+        ρJᵀJ on the active rows where it is positive on their face (Finsler): fewer steps on
+        the spacecraft's events, but on nonconvex sets it leaves for other local optima,
+        deeper ones but not the procedure's (the spacecraft run's first 700 s then had 5
+        events instead of 12), and 27 steps instead of 18 on the synthetic events. A⁺ is
+        computed only for rows with a multiplier, once per event (``_Geometry.plus``)."""
         n = self.n
         P = self.P
         if self.lam is None:
