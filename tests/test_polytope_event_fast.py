@@ -209,3 +209,19 @@ def test_the_default_chain_is_built_once_per_set_and_bad_options_are_still_refus
                     dict(working_set=np.array([0.5]))):
         with pytest.raises(InvalidInputError):
             S.chebyshev_center(**options)
+
+
+def test_the_clipped_row_check_decides_as_the_row_by_row_count():
+    rng = np.random.default_rng(9)
+    fixed_A = np.concatenate((np.vstack([np.eye(3), -np.eye(3)]), np.ones((6, 1))), axis=1)
+    for trust in (1e3, 1e5):
+        for fixed_b in (np.full(6, 3e4), np.array([3e4, 2.0, 5e5, 1.0, 2e5, 7.0])):
+            _, _, clipped_A, clipped_b = _working_set._clip(fixed_A, fixed_b, trust)
+            if clipped_A is None:
+                continue
+            xs = [rng.normal(size=4) * 10.0 ** rng.uniform(-2, 6) for _ in range(300)]
+            xs += [np.array([trust, 0.0, 0.0, 0.0]), np.array([trust * (1 - 1e-6), 0, 0, 0.0]),
+                   np.array([np.nan, trust, 0.0, 0.0]), np.array([np.nan, 0.0, 0.0, 0.0])]
+            for x in xs:
+                count = np.count_nonzero(clipped_b - clipped_A @ x <= 1e-6 * trust)
+                assert _working_set._clipped_active(clipped_A, clipped_b, x, trust) == bool(count)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import functools
+import math
 
 import numpy as np
 
@@ -64,7 +65,7 @@ def finite_point(theta, n: int) -> np.ndarray:
     """``theta_vector(theta, n)`` with a fast path for a finite float64 vector of length n
     (what the loop passes); anything else gets the full check and its message."""
     if (type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (n,)
-            and np.isfinite(theta).all()):
+            and all(map(math.isfinite, theta.tolist()))):  # n entries: faster than NumPy's
         return theta
     return theta_vector(theta, n)
 

@@ -191,7 +191,7 @@ def solve(
             out.x = None
             return out
         x = raw.x if P is None or raw.vertex else polish_qp(P, q, A, b, raw.x)
-        if any_clipped and np.count_nonzero(clipped_b - clipped_A @ x <= 1e-6 * trust):
+        if any_clipped and _clipped_active(clipped_A, clipped_b, x, trust):
             trust *= 100.0
             fixed_used, any_clipped, clipped_A, clipped_b = _clip(fixed_A, fixed_b, trust)
             if warm_capable:
@@ -258,14 +258,25 @@ def _clip(fixed_A: np.ndarray, fixed_b: np.ndarray, trust: float):
     """The right-hand sides clipped to the trust region, whether any row is clipped, and the
     clipped rows with their clipped right-hand sides (recomputed only when the trust region
     changes)."""
+    if fixed_b.size and fixed_b.min() > trust:  # every row (the usual event: a far box)
+        used = np.full(fixed_b.shape[0], float(trust))  # = min(b, trust), b > trust
+        return used, True, fixed_A, used
     clipped = fixed_b > trust
-    count = np.count_nonzero(clipped)
-    if not count:  # min(b, trust) is b itself (NaN too): nothing to copy
+    if not np.count_nonzero(clipped):  # min(b, trust) is b itself (NaN too): nothing to copy
         return fixed_b, False, None, None
     used = np.minimum(fixed_b, trust)
-    if count == clipped.shape[0]:  # every row (the usual event: the box is far away)
-        return used, True, fixed_A, used
     return used, True, fixed_A[clipped], used[clipped]
+
+
+def _clipped_active(clipped_A, clipped_b, x, trust: float) -> bool:
+    """Whether a clipped row is within 1e-6·trust of its (clipped) bound at x. Every clipped
+    right-hand side is ``trust`` itself, and rounding is monotone, so the least
+    fl(trust − aⱼᵀx) is fl(trust − max aⱼᵀx): one reduction instead of an array of slacks.
+    A NaN product takes the row-by-row count, which skips NaN rows as it always did."""
+    top = (clipped_A @ x).max()
+    if top == top:
+        return bool(trust - top <= 1e-6 * trust)
+    return bool(np.count_nonzero(clipped_b - clipped_A @ x <= 1e-6 * trust))
 
 
 def _warm_start(raw, n_fixed: int, old_ws: np.ndarray, new_ws: np.ndarray) -> WarmStart | None:

@@ -8,6 +8,7 @@ iterations and come back as exact vertices.
 
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -61,7 +62,8 @@ class DaqpBackend:
         duals = None
         if status is Status.OPTIMAL or status is Status.OPTIMAL_INACCURATE:
             x = _floats(x)
-            if np.isfinite(x).all():
+            # a handful of variables: Python's test per entry is faster than two NumPy calls
+            if all(map(math.isfinite, x.tolist())):
                 duals = _floats(info["lam"])
             else:
                 status, x = Status.SOLVER_ERROR, None
