@@ -254,7 +254,8 @@ class HalfspaceSet(BoxPrior):
         self._length_scale = _length_scale(lower, upper)  # the box never changes
         self._rounding_factor = 4.0 * (self._n + 2) * _EPS
         self._sqrt_n = np.sqrt(self._n)  # the same float64 ``certify`` always multiplied by
-        self._width = float((upper - lower).max())  # widest side, for the selection's scale
+        with np.errstate(over="ignore"):  # a side wider than the largest float is inf
+            self._width = float((upper - lower).max())  # widest side, the selection's scale
         self._m = 0
         self._n_prior = 0
         self._level = 1.0
