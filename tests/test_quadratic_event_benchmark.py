@@ -34,12 +34,13 @@ from unfalsified_opt.testing.streams import slab_set
 pytestmark = pytest.mark.benchmark
 
 REPEATS = 9
-RATIO = {"spacecraft": 20.0, 5_000: 45.0, 50_000: 20.0}
+RATIO = {"spacecraft": 30.0, 5_000: 55.0, 50_000: 25.0, ("convex", 5_000): 9.0,
+         ("convex", 50_000): 7.0}
 """Asserted bounds on (median quadratic event) / (median polytope event), in CPU time (see
-``_measure``). The issue's target is 5; it is not met. Measured on 2 shared cores at load
-average 3–6 (2026-12-16): spacecraft 9–11×, synthetic 5k 22–25×, synthetic 50k 10×; before
-this code the same events took 4–5× more CPU (wall-time ratios then: 65×, 147×, 30×). The
-bounds are about twice the measured ratios."""
+``_measure``). The issue's target is 5; it is met only for convex sets. Measured on 2 shared
+cores at load average ≈ 2 (2026-12-16, two runs, after the polytope event's own speed-up,
+which raised every ratio): spacecraft 17.5–18.3×, synthetic 5k 34×, synthetic 50k 14×,
+convex 5k 5.3–5.5×, convex 50k 3.7–3.8×. The bounds are about 1.6 times those."""
 
 
 def _synthetic(rows: int, seed: int = 11) -> QuadraticSet:
@@ -67,15 +68,38 @@ def _synthetic(rows: int, seed: int = 11) -> QuadraticSet:
     return S
 
 
+def _synthetic_convex(rows: int, seed: int = 12) -> QuadraticSet:
+    """Two tracking budgets, Σₖ (aₖᵀθ − bₖ)² ≤ t and Σₖ (cₖᵀθ − dₖ)² ≤ t (convex, running
+    sums, one of each per sample, on the same mixed-scale box): the sets the SQP fast path
+    serves (``select/quadratic_sqp.py``; nonconvex sets keep the convex–concave procedure)."""
+    rng = np.random.default_rng(seed)
+    theta_true = np.array([2e-3, 30.0])
+    unit = np.array([1e-3, 10.0])
+    k = rows // 2
+    blocks = []
+    for _ in range(2):
+        a = rng.normal(size=(k, 2)) / unit
+        b = a @ theta_true + rng.normal(scale=0.3, size=k)
+        blocks.append((np.cumsum(a[:, :, None] * a[:, None, :], axis=0),
+                       np.cumsum(a * b[:, None], axis=0), np.cumsum(b * b - 1.0)))
+    S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=unit, capacity=rows)
+    A = np.stack([blocks[0][0], blocks[1][0]], axis=1).reshape(2 * k, 2, 2)
+    B = np.stack([blocks[0][1], blocks[1][1]], axis=1).reshape(2 * k, 2)
+    C = np.stack([blocks[0][2], blocks[1][2]], axis=1).reshape(2 * k)
+    S.add_quadratic(A, B, C, t=np.repeat(np.arange(k, dtype=float), 2))
+    assert S.contains(theta_true) and "nonconvex" not in S.kinds()
+    return S
+
+
 def _prefix(S: QuadraticSet, rows: int) -> QuadraticSet:
     out = S.copy()
     out._rows.truncate(rows)
     return out
 
 
-def _synthetic_events(rows: int, count: int = 4):
+def _synthetic_events(rows: int, count: int = 4, build=None):
     """Events on sets of `rows`, 0.98·rows, ...: each from the deepest point 2 % earlier."""
-    full = _synthetic(rows)
+    full = (build or _synthetic)(rows)
     events = []
     for j in range(count):
         size = int(rows * (1.0 - 0.02 * j)) // 2 * 2
@@ -172,3 +196,13 @@ def test_synthetic_events_against_the_polytope_event(rows):
     ratio = _report(f"synthetic {rows}", events, wall, cpu, ok)
     assert ok == len(events)
     assert ratio <= RATIO[rows]
+
+
+@pytest.mark.parametrize("rows", [5_000, 50_000])
+def test_convex_events_against_the_polytope_event(rows):
+    events = _synthetic_events(rows, build=_synthetic_convex)
+    wall, cpu, ok = _measure(events)
+    ratio = _report(f"synthetic convex {rows}", events, wall, cpu, ok)
+    assert ok == len(events)
+    assert ratio <= RATIO[("convex", rows)]
+

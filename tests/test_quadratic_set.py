@@ -221,9 +221,7 @@ def test_deepest_point_of_one_ellipse_is_its_centre():
 def test_nonconvex_annulus_certified_point():
     # outside the unit disc, inside the disc of radius 3: ρ₁ = √3, ρ₂ = √83; the slacks
     # (r² − 1)/√3 and (9 − r²)/√83 are equal at r² = (9√3 + √83)/(√3 + √83), and every point
-    # of that circle is a deepest point (which one is returned is not specified: the SQP fast
-    # path's first, linear step leaves the start's ray, where the convex–concave procedure
-    # stayed on it)
+    # of that circle is a deepest point: the procedure stays on the ray of its start
     S = unit_set()
     S.add_quadratic(*outside_disc([0, 0], 1.0))
     S.add_quadratic(*disc([0, 0], 3.0))
@@ -233,6 +231,7 @@ def test_nonconvex_annulus_certified_point():
     r2 = (9 * np.sqrt(3) + np.sqrt(83)) / (np.sqrt(3) + np.sqrt(83))
     radius = np.linalg.norm(result.theta)
     assert radius == pytest.approx(np.sqrt(r2), rel=1e-7)
+    np.testing.assert_allclose(result.theta / radius, [0.6, 0.8], atol=1e-9)
     # exact check by hand, not through the set
     assert 1.0 < radius**2 < 9.0
     assert result.figure == pytest.approx((r2 - 1) / np.sqrt(3), rel=1e-7)

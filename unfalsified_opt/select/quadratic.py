@@ -315,10 +315,14 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
     best = None
     for k, x0 in enumerate(starts):
         hint = working_set if k == 0 else None
-        if k == 0:
-            # the fast path (quadratic_sqp): kept only when it converged inside the set;
-            # otherwise the convex–concave procedure goes on from the better of its point
-            # and the start, as before
+        if k == 0 and not nonconvex:
+            # convex rows: the SQP (quadratic_sqp) converges to the global optimum as well,
+            # faster; kept when it converged inside the set, otherwise the procedure goes on
+            # from the better of its point and the start, as before. Not for nonconvex rows:
+            # there the SQP's trust region creeps where the procedure's restrictions jump
+            # across the box, and the local optima they reach differ (on the spacecraft's
+            # nearly flat valleys, slack about 1 over decades of θ₂, the default run's
+            # elevation controller then failed the specification: docs/engine.md §6)
             x, vals, ws, converged = deepest_sqp(geo, x0, hint, stats, tol)
             slack = -float(np.max(vals))
             if converged and slack >= 0:
