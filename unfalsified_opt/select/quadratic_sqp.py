@@ -20,14 +20,16 @@ grown W. The QPs go to DAQP (dense, active set); the last one is solved exactly 
 set (``_polish``: with γ's zero curvature DAQP answers by proximal-point iterations, about 1e-6
 off).
 
-It is only a fast path, and reports whether it converged: the predicted gain below
-``PRED_TOL`` of |F| at a point where the all-row check adds no row. The caller
-(``quadratic.deepest_point``) certifies the point on all rows as for any other, and otherwise
-goes on with the convex–concave procedure from the better of the start and the point reached
-(a crawl of tiny gains, ``STALL``; a failed QP; the step budget). It decides nothing about
-emptiness. On the captured spacecraft events it converged in 4–29 QPs (median 8) where the
-procedure needed 6–14 restrictions of 10–25 Newton iterations each
-(``python -m pytest -m benchmark -s tests/test_quadratic_event_benchmark.py``).
+It is only a fast path, for sets without nonconvex rows (``quadratic.deepest_point``), where
+its converged answer is the global optimum as the procedure's is; on nonconvex rows it reaches
+other local optima than the convex–concave procedure and is not used (docs/engine.md §6). It
+reports whether it converged: the predicted gain below ``PRED_TOL`` of |F| at a point where the
+all-row check adds no row. The caller certifies the point on all rows as for any other, and
+otherwise goes on with the procedure from the better of the start and the point reached (a
+crawl of tiny gains, ``STALL``; a failed QP; the step budget). It decides nothing about
+emptiness. On the benchmark's convex events (``python -m pytest -m benchmark -s
+tests/test_quadratic_event_benchmark.py``) it takes 7–10 QPs, 1.0–1.2 times less CPU than the
+procedure's one barrier solve, with figures within 4e-11.
 """
 
 from __future__ import annotations
