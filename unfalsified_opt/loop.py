@@ -36,6 +36,9 @@ Pruning (``prune_growth`` > 0, a QuadraticSet): before a selection, once the set
 ``prune_growth`` times the rows it held after the last prune, the rows proven redundant on an
 outer box are dropped (``QuadraticSet.prune(method="box")``, SPEC §2.4: no membership answer
 changes, now or after any forgetting). The events' ``n_constraints`` then count the kept rows.
+A selection can change, though: the deepest point maximises the least normalised slack of the
+stored rows, and a redundant row can be the least-slack one (docs/engine.md §4), so it is off
+by default.
 """
 
 from __future__ import annotations
