@@ -192,8 +192,10 @@ class _Rows:
         self.A[2 * n:, n] = 1.0
         self.b = np.empty(2 * n + k)
         self.P = np.zeros((n + 1, n + 1))
-        self.plus = np.empty((k, n * n))  # 2Aᵢ⁺, filled for rows as they get a multiplier
-        self.plus_ready = np.zeros(k, dtype=bool)
+        # 2Aᵢ⁺: 2Aᵢ itself for linear and convex rows, the others filled (eigen-decomposed)
+        # as they get a multiplier
+        self.plus = self.A2.reshape(k, n * n).copy()
+        self.plus_ready = geo.kind[ws] <= 1
         self.phi = np.ones(n + 1)
         self.lam = None
         if lam is not None:  # the last multipliers of the rows that stay
