@@ -225,3 +225,14 @@ def test_the_clipped_row_check_decides_as_the_row_by_row_count():
             for x in xs:
                 count = np.count_nonzero(clipped_b - clipped_A @ x <= 1e-6 * trust)
                 assert _working_set._clipped_active(clipped_A, clipped_b, x, trust) == bool(count)
+
+
+def test_a_set_still_deep_copies_after_an_event_and_the_copy_answers_the_same():
+    import copy
+
+    rng = np.random.default_rng(4)
+    S, *_ = slab_set(rng, 3, 50)
+    first = S.chebyshev_center()
+    other = copy.deepcopy(S)  # the cached chain (solver modules) is not copied
+    assert other._default_chain is None
+    assert answer(other.chebyshev_center()) == answer(first)

@@ -780,6 +780,11 @@ class HalfspaceSet(BoxPrior):
             chain = self._default_chain = resolve_backend(None)
         return chain
 
+    def __getstate__(self) -> dict:
+        # the cached chain holds solver modules: a copied or pickled set builds its own, so
+        # the set copies exactly as it did before the chain was cached
+        return {**self.__dict__, "_default_chain": None}
+
     def is_empty(self, solver: str | None = None, tol: float = DEFAULT_TOL) -> bool:
         """True when the set is proven empty, False when a point is certified within ``tol``;
         ``SolverBackendError`` when neither could be established."""
