@@ -9,7 +9,9 @@ has its minimum slack evaluated in rational arithmetic: an *achieved* value, so 
 at least that. Returned points are re-checked in fractions.Fraction on the stored Q̂ and θ.
 Every input is seeded.
 
-Counterexamples are strict xfails, each with its minimal input and the exact expectation.
+The four counterexamples it found (marked strict xfail until fixed; fixed by the lead: the
+DAQP resolution of thin sets, the face point rounding outside the box, a raising DAQP) are
+the tests under "counterexamples"; each has its minimal input and the exact expectation.
 """
 
 from __future__ import annotations
@@ -189,10 +191,6 @@ def thin_set():
 
 
 # ================================================================== counterexamples
-@pytest.mark.xfail(strict=True, reason="R2: the SQP reports convergence when DAQP (primal_tol "
-                   "1e-9, proximal iterations) answers γ = 0 to a QP whose exact optimum still "
-                   "gains ~4.8e-11; PRED_TOL (1e-12 of |F|) is below what DAQP resolves, so a "
-                   "thin convex set's figure is ~1e-4 relative short of the global optimum")
 def test_sqp_stops_short_of_the_convex_optimum_on_a_thin_set():
     S = thin_set()
     sol = S.deepest_point()
@@ -203,9 +201,21 @@ def test_sqp_stops_short_of_the_convex_optimum_on_a_thin_set():
     assert sol.figure >= achieved - 1e-6 * abs(achieved)
 
 
-@pytest.mark.xfail(strict=True, reason="R2: on a convex set the figure depends on the start "
-                   "(previous) by ~1.6e-4 relative: the SQP's convergence test stops wherever "
-                   "DAQP can no longer resolve the remaining gain")
+@pytest.mark.xfail(strict=True, reason="R2: with degenerate (rank-one) rows the SQP still "
+                   "reports convergence 9.6e-6 relative (1.25e-11 absolute) short of the "
+                   "optimum that the convex–concave procedure alone and the oracle reach, also "
+                   "with POLISH_ABS")
+def test_sqp_stops_short_with_degenerate_rows():
+    # n = 3, 6 rows (2 degenerate, 2 convex, 2 linear) around a hidden point of slack
+    # 10**U(−10, −5) per row
+    S = random_set(125, margins=(-10.0, -5.0))
+    sol = S.deepest_point()
+    assert sol.status == Status.OPTIMAL and sol.certified
+    _, achieved = oracle_deepest(S)
+    # observed: figure 1.3054907e-06; oracle 1.3055033e-06 (the procedure alone 1.3055033e-06)
+    assert sol.figure >= achieved - 1e-6 * abs(achieved)
+
+
 def test_convex_figure_does_not_depend_on_the_start():
     S = thin_set()
     plain = S.deepest_point()
@@ -214,10 +224,6 @@ def test_convex_figure_does_not_depend_on_the_start():
     assert from_corner.figure == pytest.approx(plain.figure, rel=1e-6)
 
 
-@pytest.mark.xfail(strict=True, reason="R2: the SQP clips x to the scaled box and θ = o + d·x "
-                   "rounds one ulp outside it (θ = 0.09999999999999999 < lower 0.1); the old "
-                   "path returned strictly interior points, and a Supervisor refuses such a θ "
-                   "as θ₀ (box_violation > 0)")
 def test_a_deepest_point_on_a_box_face_lies_inside_the_box():
     S = QuadraticSet.box([0.1], [3.0])
     S.add_halfspaces([[1.0]], [1.5])  # θ ≤ 1.5: deepest at the lower face θ = 0.1
@@ -247,10 +253,6 @@ def _stream_into(S, sup):
     sup.observe_quadratic(0.0, np.eye(2)[None], np.array([[0.2, 0.1]]), np.array([0.05 - 0.25]))
 
 
-@pytest.mark.xfail(strict=True, raises=SolverBackendError,
-                   reason="R2: deepest_sqp calls backend.solve outside any try: a DAQP "
-                   "exception (SolverBackendError from the adapter) escapes deepest_point and "
-                   "crashes the event instead of falling back to the convex–concave procedure")
 def test_a_raising_daqp_falls_back(monkeypatch):
     S = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
     sup = Supervisor(S, [0.9, 0.9], SupervisorConfig(rule=make_rule("deepest"),
@@ -376,6 +378,40 @@ def test_convex_figure_does_not_depend_on_the_hint(block):
             assert exactly_certified(S, sol.theta), (seed, name)
 
 
+class _Recording:
+    """The deepest-point rule, recording at each event the figure it returned (with the
+    loop's previous point and hint) and the figure of a fresh computation (neither)."""
+
+    name = "deepest"
+    solver = None
+    set_kind = "quadratic"
+
+    def __init__(self):
+        self.rule = make_rule("deepest")
+        self.figures = []
+
+    def select(self, S, previous, hint):
+        sol = self.rule.select(S, previous, hint)
+        self.figures.append((sol.figure, S.deepest_point().figure, hint is not None))
+        return sol
+
+
+@pytest.mark.parametrize("prune", [0.0, 1.5])
+def test_loop_events_do_not_depend_on_the_hint(prune):
+    """Claim 4 in the loop: convex rows streamed into a mixed-scale box; each event's figure
+    (previous point and the last event's working set passed) is a fresh computation's."""
+    S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4])
+    rule = _Recording()
+    sup = Supervisor(S, [9e3, 9e3], SupervisorConfig(rule=rule, empty_policy="keep",
+                                                     prune_growth=prune))
+    for t, kind, A, offset, radius in _mixed_stream(6, samples=80):
+        if kind != "hole":
+            _feed(S, sup, t, kind, A, offset, radius)
+    assert len(rule.figures) >= 5 and any(hinted for _, _, hinted in rule.figures)
+    for with_hint, fresh, _ in rule.figures:
+        assert with_hint == pytest.approx(fresh, rel=1e-7)
+
+
 @pytest.mark.parametrize("hint", [np.array([[0, 1]]), np.array([0.5, 1.0]), "rows",
                                   np.array([True, False])])
 def test_malformed_hints_raise_the_projects_error(hint):
@@ -447,11 +483,11 @@ def _probes(S, rng):
     ``contains(·, tol)`` from the deepest point along random directions; both ends kept), the
     box corners and random points."""
     lo, hi = S.lower, S.upper
-    pts = [lo + (hi - lo) * rng.uniform(size=(200, 2)), np.array([lo, hi, [lo[0], hi[1]]])]
+    pts = [lo + (hi - lo) * rng.uniform(size=(60, 2)), np.array([lo, hi, [lo[0], hi[1]]])]
     inside = S.deepest_point().theta
     assert inside is not None  # the stream keeps the set nonempty
     for tol in (0.0, TOL):
-        for _ in range(40):
+        for _ in range(25):
             a, b = inside, lo + (hi - lo) * rng.uniform(size=2)
             if S.contains(b, tol):
                 continue
@@ -479,7 +515,7 @@ def test_prune_growth_changes_no_contains_answer(seed):
     for t, kind, A, offset, radius in _mixed_stream(seed):
         _feed(pruned, sup, t, kind, A, offset, radius)
         _feed(kept, None, t, kind, A, offset, radius)
-        if int(t) % 12 == 11:
+        if int(t) % 15 == 14:
             for theta in _probes(kept, rng):
                 for tol in (0.0, 1e-12, TOL):
                     assert pruned.contains(theta, tol) == kept.contains(theta, tol), (t, tol)

@@ -337,7 +337,9 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
         if slack >= 0 or optimal:
             break  # a point inside, or the global answer of a convex problem
     x, slack, ws, vals = best
-    theta = S.from_coordinates(x)
+    # a point on a box face (the SQP's may be) maps back to θ = o + d·x, which can round one
+    # ulp outside the box: θ is moved onto it (and certified as it is returned)
+    theta = np.minimum(np.maximum(S.from_coordinates(x), S.lower), S.upper)
     common = dict(solver=name, solve_time=stats.solve_time, iterations=stats.iterations,
                   n_solves=stats.n_solves)
     check = S.certify(theta, tol)

@@ -38,6 +38,7 @@ import time
 
 import numpy as np
 
+from ..errors import SolverBackendError
 from ..solution import Status
 from ..solvers import ConvexProblem, get_backend
 from ._working_set import _sorted_unique, initial_working_set
@@ -54,10 +55,12 @@ STALL, CRAWL_STEPS = 1e-7, 4
 """Accepted steps that together gain less than STALL·|F| over CRAWL_STEPS steps are a crawl
 (a flat valley; the convex–concave procedure stops at a gain of 1e-9·|slack| per step): the
 procedure, with its extrapolation, goes on from there."""
-POLISH = 1e-4
+POLISH, POLISH_ABS = 1e-4, 1e-6
+"""QP answers predicting less than POLISH of |F|, or less than POLISH_ABS (DAQP's own tolerance
+is 1e-9 in the units of the rows, about the size of a thin set's slack), are polished on their
+active set."""
 NEGLIGIBLE = 1e-14
 """Curvature entries below this are round-off (the rows are normalised: ‖Q̂ᵢ‖_F = 1)."""
-"""QP answers predicting less than this fraction of |F| are polished on their active set."""
 CHEAP_CHECK = 100_000
 """An all-row check of at most this many multiply-adds (m·(n+1)²) costs less than a QP step
 (measured: about 20 µs at 5,000 rows, n = 2, against 50–80 µs per step)."""
@@ -98,10 +101,13 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
         np.minimum(x - geo.lo, radius, out=b[n:2 * n])
         np.subtract(F, v_ws, out=b[2 * n:])
         started = time.perf_counter()
-        raw = backend.solve(ConvexProblem(q=q, A=rows.A, b=b, P=P))
-        if raw.status != Status.OPTIMAL and P.any():
-            P[:] = 0.0  # the linear model, which DAQP solves as an LP (exact vertices)
+        try:
             raw = backend.solve(ConvexProblem(q=q, A=rows.A, b=b, P=P))
+            if raw.status != Status.OPTIMAL and P.any():
+                P[:] = 0.0  # the linear model, which DAQP solves as an LP (exact vertices)
+                raw = backend.solve(ConvexProblem(q=q, A=rows.A, b=b, P=P))
+        except SolverBackendError:
+            break  # a fast path only: the convex–concave procedure answers the event
         stats.solve_time += time.perf_counter() - started
         stats.n_solves += 1
         stats.iterations += raw.iterations
@@ -110,7 +116,7 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
         z = raw.x
         predicted = float(z[n]) - 0.5 * float(z @ P @ z)  # z = 0 is feasible: ≥ 0
         spread = max(abs(F), 1e-8 * (1.0 + float(x @ x)))
-        if predicted <= POLISH * spread:
+        if predicted <= max(POLISH * spread, POLISH_ABS):
             # DAQP's proximal-point answers (P is singular in γ) are about 1e-6 off; the
             # KKT system on their active set gives the exact optimum of the QP
             z = _polish(P, q, rows.A, b, z, raw.duals)
