@@ -9,9 +9,11 @@ has its minimum slack evaluated in rational arithmetic: an *achieved* value, so 
 at least that. Returned points are re-checked in fractions.Fraction on the stored Q̂ and θ.
 Every input is seeded.
 
-The four counterexamples it found (marked strict xfail until fixed; fixed by the lead: the
-DAQP resolution of thin sets, the face point rounding outside the box, a raising DAQP) are
-the tests under "counterexamples"; each has its minimal input and the exact expectation.
+The tests under "counterexamples" each have a minimal input and the exact expectation. The
+first four found (a thin set's figure 1.3e-4 short and start-dependent, a face point one ulp
+outside the box, a raising DAQP) were fixed in 688c9d5 and are plain regression tests now;
+the two still open (the SQP declaring convergence where DAQP cannot resolve the remaining
+gain of ~1e-11, with degenerate rows and on a sliver of four ellipses) are strict xfails.
 """
 
 from __future__ import annotations
@@ -214,6 +216,36 @@ def test_sqp_stops_short_with_degenerate_rows():
     _, achieved = oracle_deepest(S)
     # observed: figure 1.3054907e-06; oracle 1.3055033e-06 (the procedure alone 1.3055033e-06)
     assert sol.figure >= achieved - 1e-6 * abs(achieved)
+
+
+# Four ellipses in [−1, 1]² (np.random.default_rng(63), slack 10**U(−11, −8) at a hidden
+# point): a convex set whose deepest normalised slack is about 3.2e-11
+SLIVER = (
+    ([[1.5277366136539843, 1.6409029794271603], [1.6409029794271603, 3.1208145031365917]],
+     [1.9969606898189896, 2.7156456641146005], 0.15135526610426098),
+    ([[2.184693422364437, -2.43766402194309], [-2.43766402194309, 3.867729611413822]],
+     [2.8508585125234798, -3.6571525746881917], 3.412096992202028),
+    ([[2.8610695324222557, -0.4107885906644737], [-0.4107885906644737, 0.15534179124156086]],
+     [1.722556074436256, -0.24690712652769617], 1.0154166521449088),
+    ([[4.319245579161315, 2.2656624734736726], [2.2656624734736726, 1.307786575085703]],
+     [-0.48285306223409774, -0.3045954953951842], -0.7809863760195725),
+)
+
+
+@pytest.mark.xfail(strict=True, reason="R2: on four plain ellipses (no degenerate row) the SQP "
+                   "reports convergence at a figure 5.6x below the oracle's (5.68e-12 against "
+                   "3.16e-11, which the procedure alone also reaches): short even by the "
+                   "procedure's own absolute floor 1e-3·tol")
+def test_sqp_stops_short_on_a_sliver_of_four_ellipses():
+    S = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
+    for A, B, C in SLIVER:
+        S.add_quadratic(np.array(A), np.array(B), C)
+    sol = S.deepest_point()
+    assert sol.status == Status.OPTIMAL and sol.certified
+    _, achieved = oracle_deepest(S)
+    # the weakest reading of claim 2: within 1e-6 relative or the convex–concave procedure's
+    # gap floor (OPTIMAL_GAP: 1e-3·tol absolute), whichever is larger
+    assert sol.figure >= achieved - max(1e-6 * abs(achieved), 1e-3 * TOL)
 
 
 def test_convex_figure_does_not_depend_on_the_start():
