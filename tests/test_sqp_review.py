@@ -560,6 +560,44 @@ def test_prune_growth_changes_no_contains_answer(seed):
             assert pruned.contains(theta) == kept.contains(theta), (theta, t)
 
 
+def _jumping_stream(seed, samples=90):
+    """Shrinking ellipses whose centre jumps now and then (the plant changed): the old rows
+    then exclude it, the set empties and the ``reset`` policy acts."""
+    rng = np.random.default_rng(seed)
+    centre, scale = np.array([40.0, 4e3]), np.array([30.0, 1e4])
+    since = 0
+    for k in range(samples):
+        if rng.random() < 0.06:
+            centre, since = np.array([rng.uniform(10, 200), rng.uniform(1e3, 9e3)]), k
+        radius = 2.0 * 0.93 ** (k - since)
+        offset = centre + 0.15 * radius * scale * rng.normal(size=2)
+        A = np.diag(1.0 / scale**2)[None]
+        yield float(k), A, (A[0] @ offset)[None], np.array([offset @ A[0] @ offset - radius**2])
+
+
+@pytest.mark.parametrize("seed", [1])
+def test_prune_growth_with_resets_matches_an_unpruned_loop(seed):
+    """Claim 5 through emptiness and resets: a loop with prune_growth and one without, fed
+    the same stream, take the same kinds of events, and their sets answer ``contains`` alike
+    at checkpoints."""
+    box = ([5e-6, 0.0], [1e4, 1e4])
+    sets = QuadraticSet.box(*box), QuadraticSet.box(*box)
+    loops = [Supervisor(S, [9e3, 9e3], SupervisorConfig(rule=make_rule("deepest"),
+                                                        empty_policy="reset", prune_growth=g))
+             for S, g in zip(sets, (1.5, 0.0), strict=True)]
+    rng = np.random.default_rng(seed)
+    for t, A, B, C in _jumping_stream(seed):
+        for sup in loops:
+            sup.observe_quadratic(t, A, B, C)
+        if int(t) % 10 == 9 and sets[1].deepest_point().theta is not None:
+            for theta in _probes(sets[1], rng):
+                for tol in (0.0, TOL):
+                    assert sets[0].contains(theta, tol) == sets[1].contains(theta, tol), t
+    kinds = [[e.kind for e in sup.events] for sup in loops]
+    assert kinds[0] == kinds[1] and "reset" in kinds[0]
+    assert sets[0].n_constraints < sets[1].n_constraints  # the option did prune
+
+
 @pytest.mark.parametrize("growth", [True, "2", float("inf"), -1.0, 1.0, 0.999, 1 + 0j,
                                     np.float64("nan")])
 def test_prune_growth_refuses_bad_values(growth):
