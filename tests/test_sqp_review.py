@@ -12,8 +12,9 @@ Every input is seeded.
 The tests under "counterexamples" each have a minimal input and the exact expectation. The
 first four found (a thin set's figure 1.3e-4 short and start-dependent, a face point one ulp
 outside the box, a raising DAQP) were fixed in 688c9d5 and are plain regression tests now;
-the two still open (the SQP declaring convergence where DAQP cannot resolve the remaining
-gain of ~1e-11, with degenerate rows and on a sliver of four ellipses) are strict xfails.
+the two found next (the SQP declaring convergence where DAQP cannot resolve the remaining
+gain of ~1e-11, with degenerate rows and on a sliver of four ellipses) were fixed by keeping
+the SQP's answer only at a slack of at least ``quadratic.SQP_MIN_SLACK``.
 """
 
 from __future__ import annotations
@@ -203,10 +204,6 @@ def test_sqp_stops_short_of_the_convex_optimum_on_a_thin_set():
     assert sol.figure >= achieved - 1e-6 * abs(achieved)
 
 
-@pytest.mark.xfail(strict=True, reason="R2: with degenerate (rank-one) rows the SQP still "
-                   "reports convergence 9.6e-6 relative (1.25e-11 absolute) short of the "
-                   "optimum that the convex–concave procedure alone and the oracle reach, also "
-                   "with POLISH_ABS")
 def test_sqp_stops_short_with_degenerate_rows():
     # n = 3, 6 rows (2 degenerate, 2 convex, 2 linear) around a hidden point of slack
     # 10**U(−10, −5) per row
@@ -232,10 +229,6 @@ SLIVER = (
 )
 
 
-@pytest.mark.xfail(strict=True, reason="R2: on four plain ellipses (no degenerate row) the SQP "
-                   "reports convergence at a figure 5.6x below the oracle's (5.68e-12 against "
-                   "3.16e-11, which the procedure alone also reaches): short even by the "
-                   "procedure's own absolute floor 1e-3·tol")
 def test_sqp_stops_short_on_a_sliver_of_four_ellipses():
     S = QuadraticSet.box([-1.0, -1.0], [1.0, 1.0])
     for A, B, C in SLIVER:

@@ -136,6 +136,10 @@ class _Geometry:
                 bool(self._plus_modified[rows].any()))
 
 
+SQP_MIN_SLACK = 1e-4
+"""The SQP's answer is kept only at a slack of at least this (normalised units): DAQP solves
+its QPs to 1e-9 in the rows' units, which left answers about 1e-11 short of the optimum, too
+much on thinner sets (tests/test_sqp_review.py); there the procedure finishes from its point."""
 INEXACT = 1e-3
 """Gap target of a nonconvex step, relative to the last gain of the procedure (see
 ``_deepest_from``)."""
@@ -313,6 +317,7 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
     starts = _starts(geo, previous, nonconvex)
     stats = _Stats()
     best = None
+    answered = []
     for k, x0 in enumerate(starts):
         hint = working_set if k == 0 else None
         if k == 0 and not nonconvex:
@@ -325,12 +330,16 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
             # elevation controller then failed the specification: docs/engine.md §6)
             x, vals, ws, converged = deepest_sqp(geo, x0, hint, stats, tol)
             slack = -float(np.max(vals))
-            if converged and slack >= 0:
+            if stats.n_solves:
+                answered = ["daqp"]  # the SQP's QPs (Solution.solver names who answered)
+            if converged and slack >= SQP_MIN_SLACK:
                 best = (x, slack, ws, vals)
                 break
             if slack > -float(np.max(geo.values(x0))):
                 x0, hint = geo.interior(x), ws
         x, vals, ws, optimal = _deepest_from(geo, x0, hint, stats, tol)
+        if name not in answered:
+            answered.append(name)
         slack = -float(np.max(vals))
         if best is None or slack > best[1]:
             best = (x, slack, ws, vals)
@@ -340,8 +349,8 @@ def deepest_point(S, *, solver=None, previous=None, working_set=None, tol=1e-8,
     # a point on a box face (the SQP's may be) maps back to θ = o + d·x, which can round one
     # ulp outside the box: θ is moved onto it (and certified as it is returned)
     theta = np.minimum(np.maximum(S.from_coordinates(x), S.lower), S.upper)
-    common = dict(solver=name, solve_time=stats.solve_time, iterations=stats.iterations,
-                  n_solves=stats.n_solves)
+    common = dict(solver="+".join(answered), solve_time=stats.solve_time,
+                  iterations=stats.iterations, n_solves=stats.n_solves)
     check = S.certify(theta, tol)
     if check.certified:
         message = "local optimum of the convex–concave procedure (nonconvex rows)" \
