@@ -14,7 +14,9 @@ first four found (a thin set's figure 1.3e-4 short and start-dependent, a face p
 outside the box, a raising DAQP) were fixed in 688c9d5 and are plain regression tests now;
 the two found next (the SQP declaring convergence where DAQP cannot resolve the remaining
 gain of ~1e-11, with degenerate rows and on a sliver of four ellipses) were fixed by keeping
-the SQP's answer only at a slack of at least ``quadratic.SQP_MIN_SLACK``.
+the SQP's answer only at a slack of at least ``quadratic.SQP_MIN_SLACK``. Still open, as a
+strict xfail: the 1e-6 relative reading of claim 2 at slacks of ~1e-9, where the convex–concave
+procedure's own absolute gap floor (1e-3·tol) decides.
 """
 
 from __future__ import annotations
@@ -239,6 +241,21 @@ def test_sqp_stops_short_on_a_sliver_of_four_ellipses():
     # the weakest reading of claim 2: within 1e-6 relative or the convex–concave procedure's
     # gap floor (OPTIMAL_GAP: 1e-3·tol absolute), whichever is larger
     assert sol.figure >= achieved - max(1e-6 * abs(achieved), 1e-3 * TOL)
+
+
+@pytest.mark.xfail(strict=True, reason="R2: below a slack of ~1e-5 the relative claim fails "
+                   "in the convex–concave procedure itself (not the SQP, which hands over there): "
+                   "its optimality gap target has an absolute floor of 1e-3·tol = 1e-11, so at a "
+                   "deepest slack of 1.0e-9 the figure is 4.2e-5 relative (4e-14 absolute) short")
+def test_tiny_slack_figure_within_1e_6_relative():
+    # n = 1, 19 convex and linear rows around a hidden point of slack 10**U(−10, −5)
+    S = random_set(155, margins=(-10.0, -5.0))
+    sol = S.deepest_point()
+    assert sol.status == Status.OPTIMAL and sol.certified
+    _, achieved = oracle_deepest(S)
+    assert achieved - sol.figure <= 1e-3 * TOL  # within the procedure's own absolute floor
+    # observed: figure 1.014122e-09, oracle 1.014164e-09
+    assert sol.figure >= achieved - 1e-6 * abs(achieved)
 
 
 def test_convex_figure_does_not_depend_on_the_start():
