@@ -389,6 +389,27 @@ def test_nonconvex_rows_points_certify_exactly(seed):
         assert S.contains(sol.theta)
 
 
+def test_nonconvex_sets_never_take_the_sqp(monkeypatch):
+    """d01cdc3: with a nonconvex row the convex–concave procedure answers alone (the SQP
+    reached other local optima on the spacecraft), from every start."""
+    from unfalsified_opt.select import quadratic as select_quadratic
+
+    def refuse(*args, **kwargs):
+        raise AssertionError("the SQP ran on a nonconvex set")
+
+    checked = 0
+    for seed in range(8):
+        S = random_set(seed, convex=False)
+        if "nonconvex" not in set(S.kinds()):
+            continue
+        with monkeypatch.context() as patch:
+            patch.setattr(select_quadratic, "deepest_sqp", refuse)
+            S.deepest_point()
+            S.deepest_point(previous=S.upper)
+        checked += 1
+    assert checked >= 6
+
+
 def _hints(S, sol, rng):
     m = S.n_constraints
     corner = S.upper.copy()
