@@ -43,52 +43,34 @@ which raised every ratio): spacecraft 17.5–18.3×, synthetic 5k 34×, syntheti
 convex 5k 5.3–5.5×, convex 50k 3.7–3.8×. The bounds are about 1.6 times those."""
 
 
-def _synthetic(rows: int, seed: int = 11) -> QuadraticSet:
-    """Σₖ (aₖᵀθ − bₖ)² ≤ t·1 (convex) and Σₖ (cₖᵀθ − dₖ)² ≥ t·1e-3 (nonconvex), running sums."""
+def _synthetic(rows: int, seed: int = 11, convex: bool = False) -> QuadraticSet:
+    """Σₖ (aₖᵀθ − bₖ)² ≤ t·1 (convex) and Σₖ (cₖᵀθ − dₖ)² ≥ t·1e-3 (nonconvex), running sums,
+    one of each per sample. ``convex``: the second is a budget Σₖ (cₖᵀθ − dₖ)² ≤ t·1 as well:
+    the sets the SQP fast path serves (``select/quadratic_sqp.py``; nonconvex sets keep the
+    convex–concave procedure)."""
     rng = np.random.default_rng(seed)
     theta_true = np.array([2e-3, 30.0])
     unit = np.array([1e-3, 10.0])
     k = rows // 2
-    a = rng.normal(size=(k, 2)) / unit
-    b = a @ theta_true + rng.normal(scale=0.3, size=k)
-    c = rng.normal(size=(k, 2)) / unit
-    d = c @ theta_true + rng.normal(scale=0.3, size=k)
-    A1 = np.cumsum(a[:, :, None] * a[:, None, :], axis=0)
-    B1 = np.cumsum(a * b[:, None], axis=0)
-    C1 = np.cumsum(b * b - 1.0)
-    A2 = np.cumsum(c[:, :, None] * c[:, None, :], axis=0)
-    B2 = np.cumsum(c * d[:, None], axis=0)
-    C2 = np.cumsum(d * d - 1e-3)
-    S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=unit, capacity=rows)
-    A = np.stack([A1, -A2], axis=1).reshape(2 * k, 2, 2)
-    B = np.stack([B1, -B2], axis=1).reshape(2 * k, 2)
-    C = np.stack([C1, -C2], axis=1).reshape(2 * k)
-    S.add_quadratic(A, B, C, t=np.repeat(np.arange(k, dtype=float), 2))
-    assert S.contains(theta_true)
-    return S
 
-
-def _synthetic_convex(rows: int, seed: int = 12) -> QuadraticSet:
-    """Two tracking budgets, Σₖ (aₖᵀθ − bₖ)² ≤ t and Σₖ (cₖᵀθ − dₖ)² ≤ t (convex, running
-    sums, one of each per sample, on the same mixed-scale box): the sets the SQP fast path
-    serves (``select/quadratic_sqp.py``; nonconvex sets keep the convex–concave procedure)."""
-    rng = np.random.default_rng(seed)
-    theta_true = np.array([2e-3, 30.0])
-    unit = np.array([1e-3, 10.0])
-    k = rows // 2
-    blocks = []
-    for _ in range(2):
+    def running(level):  # Σₖ (aₖᵀθ − bₖ)² − t·level as (A, B, C) per k
         a = rng.normal(size=(k, 2)) / unit
         b = a @ theta_true + rng.normal(scale=0.3, size=k)
-        blocks.append((np.cumsum(a[:, :, None] * a[:, None, :], axis=0),
-                       np.cumsum(a * b[:, None], axis=0), np.cumsum(b * b - 1.0)))
+        return (np.cumsum(a[:, :, None] * a[:, None, :], axis=0),
+                np.cumsum(a * b[:, None], axis=0), np.cumsum(b * b - level))
+
+    first = running(1.0)
+    sign, second = (1.0, running(1.0)) if convex else (-1.0, running(1e-3))
     S = QuadraticSet.box([5e-6, 0.0], [1e4, 1e4], scale=unit, capacity=rows)
-    A = np.stack([blocks[0][0], blocks[1][0]], axis=1).reshape(2 * k, 2, 2)
-    B = np.stack([blocks[0][1], blocks[1][1]], axis=1).reshape(2 * k, 2)
-    C = np.stack([blocks[0][2], blocks[1][2]], axis=1).reshape(2 * k)
+    A, B, C = (np.stack([f, sign * g], axis=1).reshape(2 * k, *f.shape[1:])
+               for f, g in zip(first, second, strict=True))
     S.add_quadratic(A, B, C, t=np.repeat(np.arange(k, dtype=float), 2))
-    assert S.contains(theta_true) and "nonconvex" not in S.kinds()
+    assert S.contains(theta_true) and (("nonconvex" in S.kinds()) != convex)
     return S
+
+
+def _synthetic_convex(rows: int) -> QuadraticSet:
+    return _synthetic(rows, seed=12, convex=True)
 
 
 def _prefix(S: QuadraticSet, rows: int) -> QuadraticSet:

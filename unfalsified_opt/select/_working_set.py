@@ -301,24 +301,34 @@ def polish_qp(P, q, A, b, x):
     """
     n = x.shape[0]
     slack = b - A @ x
-    feas_tol = 1e-12 * (1.0 + float(np.max(np.abs(b))))
     order = np.argsort(slack)
     for threshold in (1e-3, 1e-5, 1e-7):
         tight = order[:n]
         active = tight[slack[tight] <= threshold * (1.0 + np.abs(b[tight]))]
-        k = active.size
-        K = np.zeros((n + k, n + k))
-        K[:n, :n] = P
-        K[:n, n:] = A[active].T
-        K[n:, :n] = A[active]
-        try:
-            sol = np.linalg.solve(K, np.concatenate([-q, b[active]]))
-        except np.linalg.LinAlgError:
-            continue
-        candidate, multipliers = sol[:n], sol[n:]
-        if np.max(A @ candidate - b) <= feas_tol and np.all(multipliers >= -1e-9):
+        candidate = kkt_point(P, q, A, b, active)
+        if candidate is not None:
             return candidate
     return x
+
+
+def kkt_point(P, q, A, b, active):
+    """The solution of the KKT system of min ½xᵀPx + qᵀx s.t. Ax ≤ b with the rows ``active``
+    held as equalities, when it is primal feasible (to 1e-12 of the data) with non-negative
+    multipliers (to −1e-9), i.e. the exact optimum of the convex QP; else None."""
+    n, k = q.shape[0], active.size
+    K = np.zeros((n + k, n + k))
+    K[:n, :n] = P
+    K[:n, n:] = A[active].T
+    K[n:, :n] = A[active]
+    try:
+        sol = np.linalg.solve(K, np.concatenate([-q, b[active]]))
+    except np.linalg.LinAlgError:
+        return None
+    candidate, multipliers = sol[:n], sol[n:]
+    feas_tol = 1e-12 * (1.0 + float(np.max(np.abs(b))))
+    if np.max(A @ candidate - b) <= feas_tol and np.all(multipliers >= -1e-9):
+        return candidate
+    return None
 
 
 def trim(working_set: np.ndarray, slack: np.ndarray, keep: int = INITIAL_SIZE) -> np.ndarray:

@@ -27,9 +27,9 @@ reports whether it converged: the predicted gain below ``PRED_TOL`` of |F| at a 
 all-row check adds no row. The caller certifies the point on all rows as for any other, and
 otherwise goes on with the procedure from the better of the start and the point reached (a
 crawl of tiny gains, ``STALL``; a failed QP; the step budget). It decides nothing about
-emptiness. On the benchmark's convex events (``python -m pytest -m benchmark -s
-tests/test_quadratic_event_benchmark.py``) it takes 7–10 QPs, 1.0–1.2 times less CPU than the
-procedure's one barrier solve, with figures within 4e-11.
+emptiness. On the benchmark's convex events it takes 7–10 QPs and 1.2–1.4 times less CPU than
+the procedure's one barrier solve at 5,000 rows, about the same at 50,000, with figures within
+4e-11 (``python scripts/quadratic_fast_path.py``).
 """
 
 from __future__ import annotations
@@ -41,11 +41,7 @@ import numpy as np
 from ..errors import SolverBackendError
 from ..solution import Status
 from ..solvers import ConvexProblem, get_backend
-from ._working_set import _sorted_unique, initial_working_set
-
-EXTRAPOLATE_MIN, EXTRAPOLATE_MAX = 0.05, 0.95
-"""Ratios of successive predicted gains between which a jump along the last step is tried (as
-in the convex–concave procedure)."""
+from ._working_set import _sorted_unique, initial_working_set, kkt_point
 
 MAX_STEPS = 40
 MAX_ADD = 64
@@ -54,7 +50,7 @@ RADIUS = 0.1
 STALL, CRAWL_STEPS = 1e-7, 4
 """Accepted steps that together gain less than STALL·|F| over CRAWL_STEPS steps are a crawl
 (a flat valley; the convex–concave procedure stops at a gain of 1e-9·|slack| per step): the
-procedure, with its extrapolation, goes on from there."""
+procedure goes on from there."""
 POLISH, POLISH_ABS = 1e-4, 1e-6
 """QP answers predicting less than POLISH of |F|, or less than POLISH_ABS (DAQP's own tolerance
 is 1e-9 in the units of the rows, about the size of a thin set's slack), are polished on their
@@ -90,7 +86,6 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
     q[n] = -1.0
     since = 0
     recent = [F]  # F after each accepted step
-    last_predicted = np.inf
     gap = 1
     cheap = geo.flat.size <= CHEAP_CHECK
     for _ in range(MAX_STEPS):
@@ -130,18 +125,7 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
             ratio = (F - float(v_new.max())) / predicted
             step = float(np.abs(z[:n]).max())
             if ratio >= ACCEPT:
-                x_prev = x
                 x, v_ws, F = x_new, v_new, float(v_new.max())
-                shrink = predicted / last_predicted
-                last_predicted = predicted
-                if EXTRAPOLATE_MIN < shrink < EXTRAPOLATE_MAX:
-                    # steps shrinking geometrically (a degenerate vertex, nearly equal rows):
-                    # the sum of the remaining series, kept only when F_W is lower there
-                    x_try = x + (shrink / (1.0 - shrink)) * (x - x_prev)
-                    x_try = np.minimum(np.maximum(x_try, geo.lo), geo.hi)
-                    v_try = rows.values(x_try)
-                    if float(v_try.max()) < F:
-                        x, v_ws, F = x_try, v_try, float(v_try.max())
                 recent.append(F)
                 if len(recent) > CRAWL_STEPS and recent[-1 - CRAWL_STEPS] - F <= STALL * spread:
                     break  # accepted steps that together gain next to nothing: a crawl
@@ -174,7 +158,6 @@ def deepest_sqp(geo, x0: np.ndarray, hint, stats, tol: float):
                 v_ws = vals[ws]
                 F = float(v_ws.max())
                 recent = [F]  # gains compare on the same rows
-                last_predicted = np.inf
             elif done:
                 return x, vals, ws, True
     return x, geo.values(x), ws, False
@@ -218,16 +201,11 @@ class _Rows:
     def curvature(self):
         """The QP's Hessian in z = (δ, γ): Σλᵢ·2Aᵢ⁺ with the last multipliers (none before
         the first QP), the rows' own convex parts: positive semidefinite as a sum of such.
-        For convex rows it is the Lagrangian's Hessian (quadratic convergence); a nonconvex
-        row's negative curvature is left out, as in the convex–concave procedure, which makes
-        convergence linear where such rows are active (the extrapolation in ``deepest_sqp``
-        shortens that). Tried and measured (captured spacecraft events, synthetic 5,000-row
-        events): the Lagrangian's Hessian clipped to PSD (no fewer steps), and made PSD by
-        ρJᵀJ on the active rows where it is positive on their face (Finsler): fewer steps on
-        the spacecraft's events, but on nonconvex sets it leaves for other local optima,
-        deeper ones but not the procedure's (the spacecraft run's first 700 s then had 5
-        events instead of 12), and 27 steps instead of 18 on the synthetic events. A⁺ is
-        computed only for rows with a multiplier, once per event (``_Geometry.plus``)."""
+        For linear and convex rows (the sets this path serves) it is the Lagrangian's Hessian
+        (quadratic convergence); a degenerate row's A⁺ drops only its round-off negative
+        eigenvalues, computed for rows with a multiplier, once per event
+        (``_Geometry.plus``). (Nonconvex rows, when the path was tried on them: docs/engine.md
+        §6 says which Hessians were measured and why none was kept.)"""
         n = self.n
         P = self.P
         if self.lam is None:
@@ -253,21 +231,10 @@ class _Rows:
 
 
 def _polish(P, q, A, b, z, duals):
-    """The KKT point of the QP on the rows DAQP reports active (positive multipliers): the
-    exact optimum when it is primal feasible with non-negative multipliers, else z."""
+    """The exact optimum of the QP on the rows DAQP reports active (positive multipliers),
+    when that KKT point is feasible with non-negative multipliers (``kkt_point``), else z."""
     active = np.flatnonzero(duals > 0.0)
-    k, dim = active.size, z.shape[0]
-    if k == 0 or k > dim:
+    if active.size == 0 or active.size > z.shape[0]:
         return z
-    K = np.zeros((dim + k, dim + k))
-    K[:dim, :dim] = P
-    K[:dim, dim:] = A[active].T
-    K[dim:, :dim] = A[active]
-    try:
-        solution = np.linalg.solve(K, np.concatenate((-q, b[active])))
-    except np.linalg.LinAlgError:
-        return z
-    candidate = solution[:dim]
-    feasible = float((A @ candidate - b).max()) <= 1e-12 * (1.0 + float(np.abs(b).max()))
-    return candidate if feasible and solution[dim:].min() >= 0.0 else z
-
+    candidate = kkt_point(P, q, A, b, active)
+    return z if candidate is None else candidate
