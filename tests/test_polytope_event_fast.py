@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from unfalsified_opt import HalfspaceSet, InvalidInputError
-from unfalsified_opt._validate import theta_vector, tolerance
+from unfalsified_opt._validate import checked_tolerance, finite_vector, theta_vector, tolerance
 from unfalsified_opt.select import _common, _working_set
 from unfalsified_opt.select import chebyshev as cheb
 from unfalsified_opt.solvers import get_backend
@@ -132,22 +132,22 @@ def test_the_largest_violation_is_the_maximum_of_every_violation(case):
 ])
 def test_the_fast_point_check_accepts_and_refuses_what_the_validating_one_does(value):
     try:
-        expected = theta_vector(value, 3)
+        expected = finite_vector(value, "theta", length=3)  # the full check
     except InvalidInputError as exc:
         with pytest.raises(InvalidInputError) as caught:
-            _common.finite_point(value, 3)
+            theta_vector(value, 3)
         assert str(caught.value) == str(exc)
         return
-    got = _common.finite_point(value, 3)
+    got = theta_vector(value, 3)
     assert got.dtype == np.float64 and got.tobytes() == expected.tobytes()
 
 
 @pytest.mark.parametrize("value", [0.0, 1e-8, 0.5, 1.0, 1.5, -0.1, float("nan"), float("inf"),
                                    1, np.float64(0.2), np.float32(0.2), True, "0.1", None])
 def test_the_fast_number_checks_accept_and_refuse_what_the_validating_ones_do(value):
-    for fast, name in ((_common.tolerance, "tol"), (_common.fraction, "depth_fraction")):
+    for fast, name in ((tolerance, "tol"), (_common.fraction, "depth_fraction")):
         try:
-            expected = tolerance(value, name)
+            expected = checked_tolerance(value, name)  # the full check
             if fast is _common.fraction and expected > 1.0:
                 raise InvalidInputError(f"{name} must lie in [0, 1], got {expected!r}")
         except InvalidInputError as exc:

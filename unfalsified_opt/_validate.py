@@ -79,6 +79,12 @@ def per_row(value, name: str, m: int, default: float | None = None) -> np.ndarra
 
 
 def theta_vector(theta, n: int) -> np.ndarray:
+    """A finite float vector of length n. A float64 array of that shape (what the loop and the
+    selections pass) is checked in one step and returned as it is, as ``finite_vector`` would
+    (it converts nothing there); anything else gets its full check and messages."""
+    if (type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (n,)
+            and all(map(math.isfinite, theta.tolist()))):  # n entries: faster than NumPy's
+        return theta
     return finite_vector(theta, "theta", length=n)
 
 
@@ -128,8 +134,19 @@ def row_capacity(value) -> int:
     return int(value)
 
 
+_LARGEST = float(np.finfo(float).max)
+
+
 def tolerance(value, name: str = "tol") -> float:
-    """A finite, non-negative real number (a tolerance, a margin)."""
+    """A finite, non-negative real number (a tolerance, a margin). A Python float, what every
+    event passes, is decided in one step."""
+    if type(value) is float and 0.0 <= value <= _LARGEST:
+        return value
+    return checked_tolerance(value, name)
+
+
+def checked_tolerance(value, name: str = "tol") -> float:
+    """``tolerance`` for any input: the full check and its messages."""
     if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating):
         raise InvalidInputError(f"{name} must be a non-negative number, got {value!r}")
     value = float(value)

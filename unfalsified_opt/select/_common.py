@@ -3,16 +3,12 @@
 from __future__ import annotations
 
 import functools
-import math
 
 import numpy as np
 
-from .._validate import theta_vector
-from .._validate import tolerance as _tolerance
+from .._validate import tolerance
 from ..errors import InvalidInputError, UnknownSolverError
 from ..solvers import Backend, get_backend
-
-_LARGEST = float(np.finfo(float).max)
 
 
 def resolve_backend(solver) -> Backend:
@@ -61,15 +57,6 @@ def scale_of(slacks: np.ndarray, span: np.ndarray | None = None, *,
     return max(sigma, 1e-6 * width, 1e-12)
 
 
-def finite_point(theta, n: int) -> np.ndarray:
-    """``theta_vector(theta, n)`` with a fast path for a finite float64 vector of length n
-    (what the loop passes); anything else gets the full check and its message."""
-    if (type(theta) is np.ndarray and theta.dtype == np.float64 and theta.shape == (n,)
-            and all(map(math.isfinite, theta.tolist()))):  # n entries: faster than NumPy's
-        return theta
-    return theta_vector(theta, n)
-
-
 def row_hint(working_set) -> np.ndarray | None:
     """A working-set hint as row indices (stale indices are dropped later, not refused here)."""
     if working_set is None:
@@ -90,18 +77,11 @@ def row_hint(working_set) -> np.ndarray | None:
     return hint.astype(np.int64)
 
 
-def tolerance(value, name: str = "tol") -> float:
-    """``_validate.tolerance`` with a fast path for what every event passes (a float)."""
-    if type(value) is float and 0.0 <= value <= _LARGEST:
-        return value
-    return _tolerance(value, name)
-
-
 def fraction(value, name: str) -> float:
     """A real number in [0, 1]."""
     if type(value) is float and 0.0 <= value <= 1.0:  # the usual case, decided in one step
         return value
-    value = _tolerance(value, name)
+    value = tolerance(value, name)
     if value > 1.0:
         raise InvalidInputError(f"{name} must lie in [0, 1], got {value!r}")
     return value

@@ -25,12 +25,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .._validate import theta_vector, tolerance
 from ..errors import InvalidInputError
 from ..solution import DEFAULT_TOL, Certificate, Solution, Status
 from . import _working_set as ws
 from ._common import (
     box_rows,
-    finite_point,
     fraction,
     lp_backend,
     qp_backend,
@@ -38,7 +38,6 @@ from ._common import (
     retry_backends,
     row_hint,
     scale_of,
-    tolerance,
 )
 from .emptiness import EmptinessProof, prove_empty
 
@@ -57,7 +56,7 @@ def chebyshev_center(S, *, solver=None, previous=None, working_set=None, tie_bre
     depth_fraction = fraction(depth_fraction, "depth_fraction")
     tol = tolerance(tol)
     hint = row_hint(working_set)
-    centre = None if previous is None else finite_point(previous, S.n)
+    centre = None if previous is None else theta_vector(previous, S.n)
     backend = S._default_backend() if solver is None else resolve_backend(solver)
     outcomes: list[ws.Outcome] = []
     failure = None
